@@ -695,6 +695,19 @@ def worker_collision(args):
 # Worker: probes of the hot path (point robot, batch 1024)
 
 
+def _normal_via_primitive(key, count, dtype):
+    """``standard_normal`` as of b2f2e25: the words from JAX's threefry primitive."""
+    import jax
+    import numpy as np
+    from jax import lax
+    from jax.extend.random import threefry_2x32
+
+    from chomp_jax.linalg.random import _uniform_open
+
+    bits = threefry_2x32(jax.random.key_data(key), lax.iota(np.uint32, count))
+    return np.sqrt(2.0).astype(dtype) * lax.erf_inv(_uniform_open(bits, dtype))
+
+
 def worker_probes(args):
     import jax
     import jax.numpy as jnp
@@ -793,6 +806,8 @@ def worker_probes(args):
          v(lambda k: sample_banded(metric.chol, k, (num_new,), num_cols=dof)), (keys,)),
         ("STOMP: standard_normal (62, 24) only (both Threefry words)",
          v(lambda k: standard_normal(k, (n, num_new * dof), q.dtype)), (keys,)),
+        ("alt: the same normals, hash through JAX's threefry primitive (up to b2f2e25)",
+         v(lambda k: _normal_via_primitive(k, n * num_new * dof, q.dtype)), (keys,)),
         ("alt: jax.random.normal (62, 24)",
          v(lambda k: jax.random.normal(k, (n, num_new * dof), q.dtype)), (keys,)),
         ("alt: jax.random.normal (62, 12, 2) (the draw up to 5672dab)",

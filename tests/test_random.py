@@ -8,6 +8,7 @@ import scipy.stats
 from jax.extend.random import threefry_2x32
 
 from chomp_jax.linalg import standard_normal
+from chomp_jax.linalg.random import threefry_2x32_words
 
 
 @pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
@@ -57,3 +58,27 @@ def test_vmap_equals_loop_and_other_impls_fall_back():
     np.testing.assert_array_equal(standard_normal(rbg, (5,), jnp.float32),
                                   jax.random.normal(rbg, (5,), jnp.float32))
     assert standard_normal(jax.random.key(0), (0, 3)).shape == (0, 3)
+
+
+@pytest.mark.parametrize("size", [1, 2, 7, 744, 1489])
+def test_unrolled_threefry_equals_jax_primitive(size):
+    # JAX's own threefry_2x32 (the primitive, lowered as a rolled loop on the CPU) is the
+    # reference, bit for bit: even and odd counts, several keys, under jit and vmap.
+    count = jnp.arange(size, dtype=jnp.uint32) * jnp.uint32(2654435761)  # spread counters
+    keys = jax.random.split(jax.random.key(11), 3)
+    datas = jnp.concatenate([jax.vmap(jax.random.key_data)(keys),
+                             jnp.asarray([[0, 0], [0xFFFFFFFF, 0xFFFFFFFF]], jnp.uint32)])
+    ours = jax.jit(jax.vmap(threefry_2x32_words, (0, None)))(datas, count)
+    for i, d in enumerate(datas):
+        np.testing.assert_array_equal(np.asarray(ours[i]), np.asarray(threefry_2x32(d, count)))
+
+
+@pytest.mark.parametrize("key, counter, expect", [
+    # Known-answer vectors of Random123 (threefry2x32_20), as in JAX's own tests.
+    ((0x00000000, 0x00000000), (0x00000000, 0x00000000), (0x6B200159, 0x99BA4EFE)),
+    ((0xFFFFFFFF, 0xFFFFFFFF), (0xFFFFFFFF, 0xFFFFFFFF), (0x1CB996FC, 0xBB002BE7)),
+    ((0x13198A2E, 0x03707344), (0x243F6A88, 0x85A308D3), (0xC4923A9C, 0x483DF7A0)),
+])
+def test_unrolled_threefry_known_answers(key, counter, expect):
+    got = threefry_2x32_words(jnp.asarray(key, jnp.uint32), jnp.asarray(counter, jnp.uint32))
+    assert [int(w) for w in got] == list(expect)

@@ -1,15 +1,21 @@
-"""Standard-normal draws for the exploration noise, twice as cheap as ``jax.random.normal``.
+"""Standard-normal draws for the exploration noise, ~5x cheaper than ``jax.random.normal``.
 
 ``jax.random.normal`` (threefry keys, ``jax_threefry_partitionable`` on, JAX's default) hashes
 one counter pair per output word and XORs the hash's two 32-bit outputs into one, so every
 normal costs a whole Threefry-2x32 evaluation; with a trailing axis of size 2 or 3 (joints)
-XLA:CPU also runs it ~3x slower than the same count drawn flat. Here ``threefry_2x32`` of
-JAX (``jax.extend.random``) is applied to a flat counter array, which keeps both output
-words (as JAX's non-partitionable mode does): half the hashing per normal. The words become
+XLA:CPU also runs it ~3x slower than the same count drawn flat. Here Threefry-2x32 (20
+rounds, Salmon et al. 2011, the function of ``jax.extend.random.threefry_2x32``, bit for bit)
+is applied to a flat counter array and both output words are kept (as JAX's
+non-partitionable mode does): half the hashing per normal. The rounds are written out here
+rather than called through JAX's primitive because JAX lowers that primitive on the CPU as a
+rolled ``fori_loop`` of five 4-round groups (to save compile time), and XLA:CPU then copies
+the loop carry in every trip and cannot fuse the hash with what consumes it; unrolled, the
+hash is ~100 integer operations that fuse with the conversion to normals. The words become
 normals exactly as ``jax.random.normal`` does it (23 random mantissa bits → a uniform on
 (−1, 1) → √2 erf⁻¹). On the 2-core development CPU at batch 1,024 (``benchmarks/run.py``,
 probes): 1,488 normals per trajectory 39.5 µs (``jax.random.normal(key, (62, 12, 2))``),
-8.5 µs (``jax.random.normal`` drawn flat), 5.6 µs here.
+8.5 µs (``jax.random.normal`` drawn flat), 5.6 µs with JAX's threefry primitive on a flat
+counter; the hash alone 4.3 µs through the primitive, 1.55 µs unrolled.
 
 Keys of other implementations (``rbg``, ``unsafe_rbg``) fall back to ``jax.random.normal``.
 """
@@ -23,9 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jax.extend.random import threefry_2x32
 
-__all__ = ["standard_normal"]
+__all__ = ["standard_normal", "threefry_2x32_words"]
 
 
 def _threefry_data(key: jax.Array) -> jax.Array | None:
@@ -37,6 +42,47 @@ def _threefry_data(key: jax.Array) -> jax.Array | None:
     if key.dtype == jnp.uint32 and key.shape == (2,):
         return key  # legacy raw jax.random.PRNGKey (threefry by default)
     return None
+
+
+# Rotation constants of Threefry-2x32 (Salmon et al. 2011, Table 4), alternating by 4 rounds.
+_ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
+_PARITY = np.uint32(0x1BD11BDA)  # Threefish's key-schedule constant
+
+
+def _rotl(x: jax.Array, r: int) -> jax.Array:
+    return (x << np.uint32(r)) | (x >> np.uint32(32 - r))
+
+
+def threefry_2x32_words(key_data: jax.Array, count: jax.Array) -> jax.Array:
+    """Threefry-2x32 (20 rounds) of a flat uint32 counter array, both words kept.
+
+    The same words as ``jax.extend.random.threefry_2x32(key_data, count)``: the counters are
+    split in halves (a zero appended when their number is odd), the two halves are the two
+    input words of each hash, and the output is the concatenation of the two output words
+    (trimmed back to ``count``'s size).
+
+    Args:
+      key_data: (2,) uint32 key words.
+      count: (m,) uint32 counters.
+
+    Returns:
+      (m,) uint32 random words.
+    """
+    m = count.shape[0]
+    if m % 2:
+        count = jnp.concatenate([count, jnp.zeros((1,), jnp.uint32)])
+    half = count.shape[0] // 2
+    k0, k1 = key_data[0], key_data[1]
+    ks = (k0, k1, k0 ^ k1 ^ _PARITY)
+    x0, x1 = count[:half] + ks[0], count[half:] + ks[1]
+    for i in range(5):
+        for r in _ROTATIONS[i % 2]:
+            x0 = x0 + x1
+            x1 = _rotl(x1, r) ^ x0
+        # Key injection after every 4 rounds, with the injection counter.
+        x0 = x0 + ks[(i + 1) % 3]
+        x1 = x1 + ks[(i + 2) % 3] + np.uint32(i + 1)
+    return jnp.concatenate([x0, x1])[:m]
 
 
 def _uniform_open(bits: jax.Array, dtype) -> jax.Array:
@@ -77,7 +123,7 @@ def standard_normal(key: jax.Array, shape: Sequence[int], dtype=jnp.float32) -> 
     if count == 0:
         return jnp.zeros(shape, dtype)
     work = jnp.float64 if dtype == jnp.float64 else jnp.float32
-    bits = threefry_2x32(data, lax.iota(jnp.uint32, count))
+    bits = threefry_2x32_words(data, lax.iota(jnp.uint32, count))
     u = _uniform_open(bits, work)
     z = np.sqrt(2.0).astype(work) * lax.erf_inv(u)
     return z.reshape(shape).astype(dtype)
