@@ -38,6 +38,7 @@ import argparse
 import datetime
 import functools
 import json
+import math
 import os
 import platform
 import resource
@@ -779,6 +780,24 @@ def worker_probes(args):
         keep = jnp.argsort(jnp.sum(c, axis=1))[: stomp.num_reuse]
         return r[keep], c[keep]
 
+    # The whole STOMP step, and the same step traced with b2f2e25's normals (identical
+    # numbers, checked below): the effect of the unrolled hash inside the fused step.
+    from chomp_jax.linalg import banded as banded_mod
+    from chomp_jax.optim.stomp import stomp_init, stomp_step
+
+    s_state = jax.jit(jax.vmap(lambda x: stomp_init(stomp, problem, metric, x, state_cost)))(q)
+    s_step = v(lambda st, k: stomp_step(stomp, problem, metric, st, k, state_cost))
+    s_step_primitive = v(lambda st, k: stomp_step(stomp, problem, metric, st, k, state_cost))
+    shipped = banded_mod.standard_normal
+    banded_mod.standard_normal = lambda key, shape, dtype: _normal_via_primitive(
+        key, math.prod(shape), dtype).reshape(shape)
+    try:
+        same = s_step_primitive(s_state, keys)[0].q  # traced now, with the old normals
+    finally:
+        banded_mod.standard_normal = shipped
+    if not bool(jnp.all(same == s_step(s_state, keys)[0].q)):
+        raise RuntimeError("the two normal generators disagree")
+
     agree = float(jnp.max(jnp.abs(v(cost_direct)(q) - v(lambda x: cost(q=x))(q))))
     scale = float(jnp.max(jnp.abs(v(lambda x: cost(q=x))(q))))
     probes = [
@@ -819,6 +838,9 @@ def worker_probes(args):
         ("STOMP: reuse selection, lax.top_k + gather", v(reuse_topk), (costs, rollouts16)),
         ("alt: reuse selection, argsort + gather (up to 5672dab)", v(reuse_argsort),
          (costs, rollouts16)),
+        ("STOMP: one whole step (as in the throughput table)", s_step, (s_state, keys)),
+        ("alt: the same step, normals hashed through JAX's threefry primitive (b2f2e25)",
+         s_step_primitive, (s_state, keys)),
     ]
     rows = []
     for name, fn, a in probes:
