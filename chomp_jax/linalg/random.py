@@ -12,10 +12,11 @@ rolled ``fori_loop`` of five 4-round groups (to save compile time), and XLA:CPU 
 the loop carry in every trip and cannot fuse the hash with what consumes it; unrolled, the
 hash is ~100 integer operations that fuse with the conversion to normals. The words become
 normals exactly as ``jax.random.normal`` does it (23 random mantissa bits → a uniform on
-(−1, 1) → √2 erf⁻¹). On the 2-core development CPU at batch 1,024 (``benchmarks/run.py``,
-probes): 1,488 normals per trajectory 39.5 µs (``jax.random.normal(key, (62, 12, 2))``),
-8.5 µs (``jax.random.normal`` drawn flat), 5.6 µs with JAX's threefry primitive on a flat
-counter; the hash alone 4.3 µs through the primitive, 1.55 µs unrolled.
+(−1, 1) → √2 erf⁻¹). On the 2-core development CPU at batch 1,024, 1,488 normals per
+trajectory (``benchmarks/run.py``, probes of the committed run): 29.9 µs
+``jax.random.normal(key, (62, 12, 2))``, 8.1 µs ``jax.random.normal`` drawn flat, 5.45 µs with
+JAX's threefry primitive on a flat counter, 3.88 µs here; the hash alone (measured on its own)
+4.3 µs through the primitive, 1.55 µs unrolled.
 
 Keys of other implementations (``rbg``, ``unsafe_rbg``) fall back to ``jax.random.normal``.
 """
