@@ -1,4 +1,4 @@
-"""Standard-normal draws for the exploration noise, ~5x cheaper than ``jax.random.normal``.
+"""Standard-normal draws for the exploration noise, 2x cheaper than ``jax.random.normal``.
 
 ``jax.random.normal`` (threefry keys, ``jax_threefry_partitionable`` on, JAX's default) hashes
 one counter pair per output word and XORs the hash's two 32-bit outputs into one, so every
