@@ -239,6 +239,11 @@ def worker_point2d(args):
                 f"ours_{algo}_scan10"]["median_s"]
             row[f"ref_{algo}_traj_it_per_s"] = batch / refs
             row[f"{algo}_speedup"] = refs / ours
+            # The same from the fastest call of each side: the rate without contention (on
+            # a shared machine ours, on both cores, loses more to other tenants than the
+            # single-threaded reference). An upper estimate — ours makes many more calls, so
+            # its minimum is the more extreme — reported beside the median ratio, not instead.
+            row[f"{algo}_speedup_min"] = row[f"ref_{algo}"]["min_s"] / row[f"ours_{algo}"]["min_s"]
             row[f"{algo}_speedup_scan10"] = row[f"ours_{algo}_scan10_traj_it_per_s"] / (
                 batch / refs)
         log(f"  point2d {args.dtype} b{batch}: chomp ours {row['ours_chomp_traj_it_per_s']:.0f}"
@@ -1304,7 +1309,8 @@ def tables(res: dict) -> str:
         out.append("|---|---|---|")
         for k, v in mem.items():
             out.append(f"| {k} | {_fmt(v.get('peak_mib'))} | {_fmt(v.get('after_import_mib'))} |")
-    keys = [k for k in res if k.endswith("_speedup") or k.startswith("panda_median")]
+    keys = [k for k in res if k.endswith(("_speedup", "_speedup_min"))
+            or k.startswith("panda_median")]
     if keys:
         out.append("\nKey numbers: " + ", ".join(f"`{k}` = {_fmt(res[k], 2)}" for k in keys))
     return "\n".join(out)
@@ -1386,6 +1392,9 @@ def main() -> None:
                 sfx = "" if dt == "float32" else "_float64"
                 res[f"chomp_point2d_b1024_speedup{sfx}"] = r["chomp_speedup"]
                 res[f"stomp_point2d_b1024_speedup{sfx}"] = r["stomp_speedup"]
+                for a in ("chomp", "stomp"):
+                    if f"{a}_speedup_min" in r:
+                        res[f"{a}_point2d_b1024_speedup_min{sfx}"] = r[f"{a}_speedup_min"]
                 if dt == "float32":
                     res["chomp_point2d_b1024_speedup_scan10"] = r["chomp_speedup_scan10"]
                     res["stomp_point2d_b1024_speedup_scan10"] = r["stomp_speedup_scan10"]
