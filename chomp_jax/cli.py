@@ -713,6 +713,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_CONFIG
     import jax
 
+    from chomp_jax._cache import enable_persistent_cache
+
+    # Before anything compiles: JAX decides at a process's first compilation whether to use it.
+    enable_persistent_cache()
     command = run_command if args.command == "run" else sweep_command
     try:
         with jax.enable_x64(cfg.x64):

@@ -406,6 +406,8 @@ def run_metadata(config: Mapping[str, Any], *, command: Sequence[str], compile_t
         "x64": bool(jax.config.jax_enable_x64),
         "compile_time_s": compile_time_s,
         "wall_time_s": wall_time_s,
+        # A warm persistent cache shortens compile_time_s; say whether one was in use.
+        "compilation_cache_dir": jax.config.jax_compilation_cache_dir or None,
         **(extra or {}),
     }
 

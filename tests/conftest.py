@@ -1,6 +1,10 @@
 import os
 
-import jax
+# Tests stay hermetic: the command line's persistent compilation cache is off unless a test
+# points it at its own folder (subprocesses inherit this).
+os.environ["CHOMP_JAX_CACHE_DIR"] = ""
+
+import jax  # noqa: E402
 
 # References are float64 (SciPy, finite differences); the library works in both precisions.
 jax.config.update("jax_enable_x64", True)
