@@ -45,7 +45,7 @@ def _threefry_data(key: jax.Array) -> jax.Array | None:
     return None
 
 
-# Rotation constants of Threefry-2x32 (Salmon et al. 2011, Table 4), alternating by 4 rounds.
+# Rotation constants of Threefry-2x32 (Salmon et al. 2011; Random123), alternating every 4 rounds.
 _ROTATIONS = ((13, 15, 26, 6), (17, 29, 16, 24))
 _PARITY = np.uint32(0x1BD11BDA)  # Threefish's key-schedule constant
 
