@@ -1029,11 +1029,27 @@ def machine_info() -> dict:
         mem_gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30
     except (ValueError, OSError):
         mem_gib = None
+    backend, kinds = _jax_devices()
     return {"cpu_model": cpu, "cores": os.cpu_count(), "memory_gib": mem_gib,
             "python": platform.python_version(), "platform": platform.platform(),
             "versions": versions, "git_commit": commit,
-            "library_files_modified_in_working_tree": dirty, "device": "cpu",
-            "gpu": "none lent to this task"}
+            "library_files_modified_in_working_tree": dirty, "device": backend,
+            "jax_devices": kinds,
+            "gpu": ", ".join(kinds) if backend == "gpu" else "none"}
+
+
+def _jax_devices() -> tuple[str | None, list[str]]:
+    """JAX's default backend and its devices' kinds, asked of a fresh interpreter (the
+    orchestrator itself never imports JAX; the workers time on that default device)."""
+    code = ("import json, jax; print(json.dumps([jax.default_backend(), "
+            "[d.device_kind for d in jax.devices()]]))")
+    try:
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             timeout=300, env=base_env())
+        backend, kinds = json.loads(out.stdout.strip().splitlines()[-1])
+        return backend, list(kinds)
+    except (OSError, ValueError, IndexError, subprocess.TimeoutExpired):
+        return None, []
 
 
 def base_env(**changes: str) -> dict:
@@ -1127,7 +1143,8 @@ def tables(res: dict) -> str:
     """Markdown tables of a results dict."""
     out = []
     m = res.get("machine", {})
-    out.append(f"Machine: {m.get('cpu_model')}, {m.get('cores')} cores; jax "
+    out.append(f"Machine: {m.get('cpu_model')}, {m.get('cores')} cores; JAX device "
+               f"{m.get('device')} ({', '.join(m.get('jax_devices') or []) or '?'}); jax "
                f"{m.get('versions', {}).get('jax')}, numpy {m.get('versions', {}).get('numpy')}, "
                f"scipy {m.get('versions', {}).get('scipy')}, mujoco "
                f"{m.get('versions', {}).get('mujoco')}; {res.get('date')}; "
