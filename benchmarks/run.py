@@ -708,10 +708,10 @@ def _normal_via_primitive(key, count, dtype):
     from jax import lax
     from jax.extend.random import threefry_2x32
 
-    from chomp_jax.linalg.random import _uniform_open
+    from chomp_jax.linalg.random import _normals_from_words
 
-    bits = threefry_2x32(jax.random.key_data(key), lax.iota(np.uint32, count))
-    return np.sqrt(2.0).astype(dtype) * lax.erf_inv(_uniform_open(bits, dtype))
+    return _normals_from_words(threefry_2x32(jax.random.key_data(key),
+                                             lax.iota(np.uint32, count)), dtype)
 
 
 def worker_probes(args):

@@ -102,6 +102,11 @@ def _uniform_open(bits: jax.Array, dtype) -> jax.Array:
     return jnp.maximum(lo, 2.0 * f - 1.0)
 
 
+def _normals_from_words(bits: jax.Array, dtype) -> jax.Array:
+    """Standard normals from uint32 words: a uniform on (−1, 1), then √2 erf⁻¹."""
+    return np.sqrt(2.0).astype(dtype) * lax.erf_inv(_uniform_open(bits, dtype))
+
+
 def standard_normal(key: jax.Array, shape: Sequence[int], dtype=jnp.float32) -> jax.Array:
     """Independent N(0, 1) draws.
 
@@ -124,7 +129,5 @@ def standard_normal(key: jax.Array, shape: Sequence[int], dtype=jnp.float32) -> 
     if count == 0:
         return jnp.zeros(shape, dtype)
     work = jnp.float64 if dtype == jnp.float64 else jnp.float32
-    bits = threefry_2x32_words(data, lax.iota(jnp.uint32, count))
-    u = _uniform_open(bits, work)
-    z = np.sqrt(2.0).astype(work) * lax.erf_inv(u)
+    z = _normals_from_words(threefry_2x32_words(data, lax.iota(jnp.uint32, count)), work)
     return z.reshape(shape).astype(dtype)
