@@ -5,7 +5,7 @@ This is what a user would write from the lesson, done carefully: one trajectory 
 STOMP's rollouts), ``scipy.linalg.solveh_banded`` for K⁻¹, SciPy's banded Cholesky factor
 for the noise ε ~ N(0, K⁻¹), gradients written by hand (no autodiff). It is not part of the
 library; ``tests/test_benchmark_reference.py`` checks that one step equals
-``chomp_jax.optim.chomp.chomp_step`` / ``chomp_jax.optim.stomp.stomp_step`` to 1e-8 in
+``chomp_jax.planners.chomp.chomp_step`` / ``chomp_jax.planners.stomp.stomp_step`` to 1e-8 in
 float64, and ``benchmarks/run.py`` times it against the library.
 
 What is computed (the same iteration as the library):
@@ -482,7 +482,7 @@ def chomp_step(cfg: Any, problem: Problem, metric: Metric, q: np.ndarray):
 
 @dataclasses.dataclass
 class StompState:
-    """Per-trajectory STOMP state (as chomp_jax.optim.stomp.StompState)."""
+    """Per-trajectory STOMP state (as chomp_jax.planners.stomp.StompState)."""
 
     q: np.ndarray
     scale: float

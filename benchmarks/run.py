@@ -132,7 +132,7 @@ def _point_setup(dtype_name):
 
     from chomp_jax import Chomp, Stomp, make_seeds
     from chomp_jax.costs import collision_state_costs
-    from chomp_jax.optim.common import make_metric
+    from chomp_jax.planners.metric import make_metric
     from chomp_jax.problems.builtin import seed_point2d
 
     dtype = jnp.float64 if dtype_name == "float64" else jnp.float32
@@ -155,8 +155,8 @@ def _ours_step_fns(problem, chomp, stomp, metric, state_cost, backend="spheres")
     """Jitted vmapped CHOMP and STOMP steps (and init), plus 10-step scans."""
     import jax
 
-    from chomp_jax.optim.chomp import chomp_init, chomp_step
-    from chomp_jax.optim.stomp import stomp_init, stomp_step
+    from chomp_jax.planners.chomp import chomp_init, chomp_step
+    from chomp_jax.planners.stomp import stomp_init, stomp_step
 
     c_init = jax.jit(jax.vmap(lambda q: chomp_init(chomp, problem, metric, q, backend)))
     c_step = jax.jit(jax.vmap(lambda s: chomp_step(chomp, problem, metric, s, None, backend)))
@@ -299,7 +299,7 @@ def worker_panda(args):
 
     from chomp_jax import Chomp, Stomp, make_seeds
     from chomp_jax.costs import collision_state_costs
-    from chomp_jax.optim.common import make_metric
+    from chomp_jax.planners.metric import make_metric
 
     rss0 = peak_rss_mib()
     robot, host, problem = _panda_problem()
@@ -719,9 +719,9 @@ def worker_probes(args):
     import jax.numpy as jnp
 
     from chomp_jax.linalg import cho_solve_banded, sample_banded
-    from chomp_jax.optim.chomp import total_cost
-    from chomp_jax.optim.common import smooth_limit_correction
-    from chomp_jax.optim.optax_transform import scale_to_max_abs
+    from chomp_jax.planners.chomp import total_cost
+    from chomp_jax.planners.metric import smooth_limit_correction
+    from chomp_jax.planners.optax_transform import scale_to_max_abs
 
     rss0 = peak_rss_mib()
     problem, chomp, stomp, metric, seeds, state_cost = _point_setup("float32")
@@ -788,7 +788,7 @@ def worker_probes(args):
     # The whole STOMP step, and the same step traced with b2f2e25's normals (identical
     # numbers, checked below): the effect of the unrolled hash inside the fused step.
     from chomp_jax.linalg import banded as banded_mod
-    from chomp_jax.optim.stomp import stomp_init, stomp_step
+    from chomp_jax.planners.stomp import stomp_init, stomp_step
 
     s_state = jax.jit(jax.vmap(lambda x: stomp_init(stomp, problem, metric, x, state_cost)))(q)
     s_step = v(lambda st, k: stomp_step(stomp, problem, metric, st, k, state_cost))

@@ -25,8 +25,8 @@ import time
 import jax
 import numpy as np
 
-from chomp_jax import cli, report
-from chomp_jax.config import build_planner, load_config
+from chomp_jax.app import cli, report
+from chomp_jax.app.config import build_planner, load_config
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 

@@ -20,10 +20,10 @@ import pytest
 from chomp_jax import Chomp, Stomp
 from chomp_jax.costs import collision_state_costs
 from chomp_jax.linalg.random import standard_normal
-from chomp_jax.optim.chomp import chomp_init, chomp_step
-from chomp_jax.optim.chomp import total_cost as chomp_total_cost
-from chomp_jax.optim.common import make_metric
-from chomp_jax.optim.stomp import stomp_init, stomp_step
+from chomp_jax.planners.chomp import chomp_init, chomp_step
+from chomp_jax.planners.chomp import total_cost as chomp_total_cost
+from chomp_jax.planners.metric import make_metric
+from chomp_jax.planners.stomp import stomp_init, stomp_step
 from chomp_jax.problems.builtin import seed_point2d
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.point import point_robot

@@ -10,8 +10,8 @@ from pathlib import Path
 import jax
 import pytest
 
-from chomp_jax._cache import cache_dir, enable_persistent_cache, host_fingerprint
-from chomp_jax.report import read_jsonl
+from chomp_jax.runtime.cache import cache_dir, enable_persistent_cache, host_fingerprint
+from chomp_jax.app.report import read_jsonl
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED_CONFIG = ROOT / "configs" / "seed_point2d.yaml"
@@ -43,7 +43,7 @@ def test_a_cache_the_user_set_is_kept(tmp_path):
 
 def _run(out, env):
     proc = subprocess.run(
-        [sys.executable, "-m", "chomp_jax.cli", "run", str(SEED_CONFIG), "--out", str(out),
+        [sys.executable, "-m", "chomp_jax.app.cli", "run", str(SEED_CONFIG), "--out", str(out),
          *CHOMP_ONLY], capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
     assert proc.returncode == 0, proc.stderr
     return read_jsonl(os.path.join(out, "results.jsonl")), json.load(

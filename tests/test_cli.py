@@ -8,9 +8,9 @@ import jax
 import numpy as np
 import pytest
 
-from chomp_jax import cli
-from chomp_jax.config import load_config
-from chomp_jax.report import RESULT_KEYS, SWEEP_STAT_COLUMNS, read_jsonl
+from chomp_jax.app import cli
+from chomp_jax.app.config import load_config
+from chomp_jax.app.report import RESULT_KEYS, SWEEP_STAT_COLUMNS, read_jsonl
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 SEED_CONFIG = os.path.join(ROOT, "configs", "seed_point2d.yaml")
@@ -105,7 +105,7 @@ def test_sweep_without_grid_is_an_error(tmp_path, capsys):
 
 def test_console_script_error_exit_code(tmp_path):
     exe = os.path.join(os.path.dirname(sys.executable), "chomp-jax")
-    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "chomp_jax.cli"]
+    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "chomp_jax.app.cli"]
     proc = subprocess.run([*cmd, "run", SEED_CONFIG, "--set", "num_seed=1"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
@@ -138,7 +138,7 @@ def test_run_writes_results_schema(seed_run):
     types = {"problem": str, "planner": str, "success": bool, "status": str,
              "joint_names": list, "trajectory": list, "iterations": int, "cost": float,
              "min_distance": float, "solve_time_s": float}
-    from chomp_jax.result import STATUS_NAMES
+    from chomp_jax.solver.result import STATUS_NAMES
 
     for r in records:
         assert list(r)[: len(RESULT_KEYS)] == list(RESULT_KEYS)
@@ -173,7 +173,7 @@ def test_run_is_deterministic_across_processes(seed_run, tmp_path):
     stomp = {"name": "stomp", **cfg.planner("stomp").params}
     out = tmp_path / "again"
     proc = subprocess.run(
-        [sys.executable, "-m", "chomp_jax.cli", "run", SEED_CONFIG, "--out", str(out),
+        [sys.executable, "-m", "chomp_jax.app.cli", "run", SEED_CONFIG, "--out", str(out),
          *_set_args(FAST[2:]), "--set", f"planners={json.dumps([stomp])}"],
         capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
@@ -201,8 +201,8 @@ SWEEP = [
 
 
 def test_sweep_csv_and_equals_single_solves(tmp_path):
-    from chomp_jax.config import build_planner
-    from chomp_jax.solve import solve
+    from chomp_jax.app.config import build_planner
+    from chomp_jax.solver import solve
 
     out = tmp_path / "sweep"
     assert cli.main(["sweep", SEED_CONFIG, "--out", str(out), *_set_args(SWEEP)]) == 0
@@ -251,7 +251,7 @@ def test_invalid_values_exit_before_solving(tmp_path, capsys):
 def test_progress_only_on_a_tty():
     import io
 
-    from chomp_jax.progress import Progress
+    from chomp_jax.app.progress import Progress
 
     class Tty(io.StringIO):
         def isatty(self):
@@ -269,7 +269,7 @@ def test_progress_only_on_a_tty():
 
 
 def test_summary_statistics():
-    from chomp_jax.report import format_table, summarize, sweep_stats
+    from chomp_jax.app.report import format_table, summarize, sweep_stats
 
     recs = [{"problem": f"box/{i}", "planner": "chomp", "label": "chomp", "scene": "box",
              "success": i % 2 == 0, "solve_time_s": float(i + 1), "cost": float(i),

@@ -4,7 +4,7 @@ import os
 import pytest
 import yaml
 
-from chomp_jax.config import (
+from chomp_jax.app.config import (
     Config,
     ConfigError,
     build_planner,
@@ -263,7 +263,7 @@ def test_yaml_safe_dump_round_trip_of_shipped(tmp_path):
 
 
 def test_schema_doc_constant():
-    from chomp_jax import config
+    from chomp_jax.app import config
 
     assert config.SCHEMA_DOC == schema_doc()
 

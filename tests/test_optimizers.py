@@ -12,9 +12,9 @@ import pytest
 
 from chomp_jax import Chomp, Stomp, covariant_preconditioner, make_seeds, solve
 from chomp_jax.geometry import world_distance
-from chomp_jax.optim.chomp import chomp_init, chomp_step
-from chomp_jax.optim.common import make_metric, smooth_limit_correction
-from chomp_jax.optim.stomp import stomp_init, stomp_step
+from chomp_jax.planners.chomp import chomp_init, chomp_step
+from chomp_jax.planners.metric import make_metric, smooth_limit_correction
+from chomp_jax.planners.stomp import stomp_init, stomp_step
 from chomp_jax.problems.builtin import seed_point2d, spheres_world
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.point import point_robot

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from chomp_jax import parallel
+from chomp_jax.runtime import parallel
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 
@@ -39,8 +39,9 @@ SCRIPT = textwrap.dedent("""
     import dataclasses, json, sys
     import jax, numpy as np
     jax.config.update("jax_enable_x64", True)  # the config asks for x64 (as the CLI does)
-    from chomp_jax import cli, parallel
-    from chomp_jax.config import build_planner, load_config
+    from chomp_jax.app import cli
+    from chomp_jax.runtime import parallel
+    from chomp_jax.app.config import build_planner, load_config
 
     assert len(jax.devices()) == 2, jax.devices()
     layout = sys.argv[1]

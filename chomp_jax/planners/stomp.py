@@ -20,7 +20,7 @@ import jax.numpy as jnp
 
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.linalg import cho_solve_banded, sample_banded
-from chomp_jax.optim.common import Metric, smooth_limit_correction
+from chomp_jax.planners.metric import Metric, smooth_limit_correction
 from chomp_jax.smoothness import difference_coefficients
 from chomp_jax.trajectory import with_endpoints
 

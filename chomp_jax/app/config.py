@@ -252,8 +252,8 @@ class ParamSpec:
 
 def planner_classes() -> dict[str, type]:
     """Return the planner classes a config may name: ``{"chomp": Chomp, "stomp": Stomp}``."""
-    from chomp_jax.optim.chomp import Chomp
-    from chomp_jax.optim.stomp import Stomp
+    from chomp_jax.planners.chomp import Chomp
+    from chomp_jax.planners.stomp import Stomp
 
     return {"chomp": Chomp, "stomp": Stomp}
 
@@ -749,7 +749,7 @@ def solve_option_defaults() -> dict[str, Any]:
     Keyword options with a YAML-able default, except the ones that are top-level keys
     (``num_waypoints``, ``num_seeds``, ``backend``) and ``cost_fn`` (a function).
     """
-    from chomp_jax.solve import solve
+    from chomp_jax.solver import solve
 
     out = {}
     for name, p in inspect.signature(solve).parameters.items():

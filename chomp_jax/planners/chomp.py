@@ -10,8 +10,8 @@ import optax
 
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.costs import collision_state_costs
-from chomp_jax.optim.common import Metric, smooth_limit_correction
-from chomp_jax.optim.optax_transform import covariant_preconditioner, scale_to_max_abs
+from chomp_jax.planners.metric import Metric, smooth_limit_correction
+from chomp_jax.planners.optax_transform import covariant_preconditioner, scale_to_max_abs
 from chomp_jax.smoothness import smoothness_cost_direct
 from chomp_jax.trajectory import with_endpoints
 

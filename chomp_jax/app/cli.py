@@ -12,7 +12,7 @@ Commands:
 
 A config error (unknown key, wrong type, missing file) exits with status 2 before anything
 is compiled. The batch axis (problems x seeds, or combinations) is sharded over every JAX
-device (``chomp_jax.parallel``).
+device (``chomp_jax.runtime.parallel``).
 
 The functions ``build_problems``, ``solve_batched`` and ``solve_sweep`` are the library side
 of the commands; ``experiments/`` scripts call them directly.
@@ -30,7 +30,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from chomp_jax.config import (
+from chomp_jax.app.config import (
     Config,
     ConfigError,
     PlannerConfig,
@@ -169,7 +169,7 @@ def batched_solve_fn(opts: dict[str, Any]) -> Callable[..., Any]:
     import jax
 
     from chomp_jax.problems.problem import problem_axes
-    from chomp_jax.solve import solve
+    from chomp_jax.solver import solve
 
     def one(problem: Any, planner: Any, key: Any) -> Any:
         return solve(problem, planner, key, **opts)
@@ -264,7 +264,7 @@ def _concat(parts: Sequence[Any], axis: int = 0) -> Any:
 
 
 def _place_problems(chunk: Any, mesh: Any, batched: bool) -> Any:
-    from chomp_jax import parallel
+    from chomp_jax.runtime import parallel
 
     put = parallel.shard_leading if batched else parallel.replicate
     return dataclasses.replace(chunk, robot=parallel.replicate(chunk.robot, mesh),
@@ -339,7 +339,7 @@ def solve_batched(problems: ProblemSet, planner: Any, keys: Any, opts: dict[str,
     """
     import numpy as np
 
-    from chomp_jax import parallel
+    from chomp_jax.runtime import parallel
 
     mesh = parallel.device_mesh() if mesh is None else mesh
     n = len(problems)
@@ -386,7 +386,7 @@ def solve_sweep(problems: ProblemSet, planners: Sequence[Any], keys: Any,
     import jax
     import numpy as np
 
-    from chomp_jax import parallel
+    from chomp_jax.runtime import parallel
 
     mesh = parallel.device_mesh() if mesh is None else mesh
     c = len(planners)
@@ -454,14 +454,14 @@ def arm_centers(problems: ProblemSet, records: Sequence[dict[str, Any]],
 
 
 def _status_names() -> tuple[str, ...]:
-    from chomp_jax.result import STATUS_NAMES
+    from chomp_jax.solver.result import STATUS_NAMES
 
     return tuple(STATUS_NAMES)
 
 
 def _validate(problems: ProblemSet, planner: Any, pc: PlannerConfig, cfg: Config) -> None:
     """Raise ``ConfigError`` for input the core rejects (before anything is compiled)."""
-    from chomp_jax.solve import validate_inputs
+    from chomp_jax.solver import validate_inputs
 
     try:
         validate_inputs(problems.stacked, planner, cfg.num_waypoints, cfg.num_seeds)
@@ -480,7 +480,7 @@ def _out_dir(cfg: Config) -> str:
 
 
 def _progress(total: int, label: str) -> Any:
-    from chomp_jax.progress import Progress
+    from chomp_jax.app.progress import Progress
 
     return Progress(total, label)
 
@@ -498,7 +498,8 @@ def run_command(cfg: Config, argv: Sequence[str]) -> int:
     """
     import numpy as np
 
-    from chomp_jax import parallel, plots, report
+    from chomp_jax.app import plots, report
+    from chomp_jax.runtime import parallel
 
     t_start = time.perf_counter()
     problems = build_problems(cfg)
@@ -591,7 +592,8 @@ def sweep_command(cfg: Config, argv: Sequence[str]) -> int:
     """
     import numpy as np
 
-    from chomp_jax import parallel, plots, report
+    from chomp_jax.app import plots, report
+    from chomp_jax.runtime import parallel
 
     t_start = time.perf_counter()
     sw = cfg.sweep
@@ -713,7 +715,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_CONFIG
     import jax
 
-    from chomp_jax._cache import enable_persistent_cache
+    from chomp_jax.runtime.cache import enable_persistent_cache
 
     # Before anything compiles: JAX decides at a process's first compilation whether to use it.
     enable_persistent_cache()
