@@ -738,7 +738,7 @@ def worker_probes(args):
 
     from chomp_jax.costs import sphere_world_distances
     from chomp_jax.linalg import standard_normal
-    from chomp_jax.robots.base import safe_norm
+    from chomp_jax.numerics import safe_norm
 
     sph = problem.world.spheres
     w = jnp.asarray(chomp.derivative_weights, q.dtype)

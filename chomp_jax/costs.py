@@ -12,7 +12,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from chomp_jax.robots.base import safe_norm
+from chomp_jax.numerics import safe_norm
 
 
 def obstacle_potential(d: jax.Array, clearance: jax.Array) -> jax.Array:

@@ -42,7 +42,8 @@ from mujoco import mjx
 from chomp_jax.geometry.build import KINDS, WorldCounts, world_counts
 from chomp_jax.geometry.distance import FAR
 from chomp_jax.geometry.world import World
-from chomp_jax.robots.base import Robot, safe_norm
+from chomp_jax.numerics import safe_norm
+from chomp_jax.robots.base import Robot
 
 DEFAULT_MARGIN = 0.1
 """Default distance band (m) inside which the MJX backend is exact."""

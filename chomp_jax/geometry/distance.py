@@ -18,7 +18,7 @@ import jax.numpy as jnp
 
 from chomp_jax.geometry.primitives import box_sdf_local, capsule_sdf_local, cylinder_sdf_local
 from chomp_jax.geometry.world import World
-from chomp_jax.robots.base import safe_norm
+from chomp_jax.numerics import safe_norm
 
 __all__ = ["FAR", "obstacle_distances", "world_distance"]
 

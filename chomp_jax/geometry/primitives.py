@@ -22,7 +22,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from chomp_jax.robots.base import safe_norm
+from chomp_jax.numerics import safe_norm
 
 __all__ = [
     "box_sdf_local",

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax._pytree import pytree_dataclass, static_field
+from chomp_jax.numerics import safe_norm
 
 
 @pytree_dataclass
@@ -134,22 +135,3 @@ def pair_blocks(pairs: Any) -> tuple[tuple[int, int, int, int], ...]:
     if len(blocks) > max(1, len(p) // 4):
         return ()  # scattered pairs: many tiny blocks would cost more than the gather
     return tuple(blocks)
-
-
-def safe_norm(x: jax.Array, axis: int = -1, keepdims: bool = False) -> jax.Array:
-    """Euclidean norm whose gradient is finite (zero) at the origin.
-
-    ``jnp.linalg.norm`` has a NaN gradient at 0; the double ``where`` keeps both the value
-    and the gradient finite.
-
-    Args:
-      x: array.
-      axis: reduction axis.
-      keepdims: keep the reduced axis.
-
-    Returns:
-      The norm along ``axis``.
-    """
-    sq = jnp.sum(x * x, axis=axis, keepdims=keepdims)
-    pos = sq > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, sq, 1.0)), 0.0)

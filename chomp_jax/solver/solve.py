@@ -17,13 +17,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from chomp_jax.solver import result as R
 from chomp_jax.costs import collision_state_costs, trajectory_clearance
 from chomp_jax.linalg import sample_banded
 from chomp_jax.planners.chomp import Chomp, chomp_init, chomp_step
 from chomp_jax.planners.chomp import total_cost as chomp_total_cost
 from chomp_jax.planners.metric import make_metric
 from chomp_jax.planners.stomp import Stomp, stomp_init, stomp_step, stomp_total_cost
+from chomp_jax.solver import result as R
 from chomp_jax.trajectory import resample_by_arclength, straight_line, via_point_seed
 
 STALL_ITERATIONS = 5
