@@ -1,12 +1,16 @@
 import dataclasses
 import os
+import typing
 
 import pytest
 import yaml
 
 from chomp_jax.app.config import (
+    PROBLEM_KINDS,
     Config,
     ConfigError,
+    ProblemsConfig,
+    backends,
     build_planner,
     config_from_dict,
     config_to_dict,
@@ -14,8 +18,12 @@ from chomp_jax.app.config import (
     load_config,
     param_specs,
     planner_classes,
+    problem_factories,
     schema_doc,
 )
+from chomp_jax.collision import BACKENDS
+from chomp_jax.planners import PLANNERS
+from chomp_jax.problems.builtin import FACTORIES
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 CONFIGS = os.path.join(ROOT, "configs")
@@ -279,3 +287,17 @@ def test_data_prefix(tmp_path, monkeypatch):
     assert cfg.problems.path == str(scene)
     monkeypatch.setenv("CHOMP_JAX_DATA", str(tmp_path / "nowhere"))
     expect_error(tmp_path, text, "problems.path", fragment="CHOMP_JAX_DATA")
+
+
+def test_kinds_backends_and_planners_come_from_their_tables():
+    assert PROBLEM_KINDS == (*FACTORIES, "mbm")
+    kind = typing.get_type_hints(ProblemsConfig)["kind"]
+    assert typing.get_args(kind) == PROBLEM_KINDS
+    assert problem_factories() is FACTORIES
+    assert backends() is BACKENDS
+    assert planner_classes() is PLANNERS
+    doc = schema_doc()
+    assert " \\| ".join(map(repr, PROBLEM_KINDS)) in doc  # pipes escaped in the table
+    assert " \\| ".join(map(repr, BACKENDS)) in doc
+    for name in PLANNERS:
+        assert f"### Planner `{name}`" in doc

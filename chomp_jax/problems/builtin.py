@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -82,3 +84,10 @@ def planar_arm_problem(dtype=None) -> Problem:
         goal=jnp.asarray([2.0, -0.2, -0.2], dtype),
         name="planar_arm",
     )
+
+
+FACTORIES: dict[str, Callable[..., Problem]] = {
+    "seed_point2d": seed_point2d,
+    "planar_arm": planar_arm_problem,
+}
+"""The built-in problem factories by their config name (``problems.kind``)."""

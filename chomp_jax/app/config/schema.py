@@ -1,0 +1,213 @@
+"""The config schema: frozen dataclasses whose field metadata documents every key.
+
+Each field carries its meaning (``doc``) and its checks in its metadata: ``minimum`` (a lower
+bound), ``path`` (a path, resolved against the config file's folder) and ``internal`` (filled
+in by the loader, not a config key). The loader (``build``) and the Markdown renderer
+(``doc``) both walk these fields.
+
+The allowed values of ``problems.kind``, ``backend`` and the planner names come from their one
+table each: ``chomp_jax.problems.builtin.FACTORIES`` (plus ``mbm``),
+``chomp_jax.collision.BACKENDS`` and ``chomp_jax.planners.PLANNERS``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+from dataclasses import MISSING, dataclass, field
+from typing import Any, Literal
+
+from chomp_jax.collision import BACKENDS, DEFAULT_BACKEND
+from chomp_jax.planners import PLANNERS
+from chomp_jax.problems.builtin import FACTORIES
+
+PROBLEM_KINDS: tuple[str, ...] = (*FACTORIES, "mbm")
+"""Values of ``problems.kind``: the built-in problem factories, then MotionBenchMaker scenes."""
+
+
+class ConfigError(ValueError):
+    """An invalid config: names the offending key (or path) and the file.
+
+    Attributes:
+      message: what is wrong.
+      key: dotted key of the offending entry, or None.
+      file: the config file, or None.
+
+    """
+
+    def __init__(self, message: str, *, key: str | None = None, file: str | None = None):
+        self.message = message
+        self.key = key
+        self.file = file
+        where = file if file else "<config>"
+        text = f"{where}: {message}" if key is None else f"{where}: key '{key}': {message}"
+        super().__init__(text)
+
+
+def _field(default: Any = MISSING, doc: str = "", **meta: Any) -> Any:
+    """Make a dataclass field carrying its documentation (and checks) in its metadata."""
+    metadata = {"doc": doc, **meta}
+    if isinstance(default, dict | list):
+        value = default
+        return field(default_factory=lambda: type(value)(value), metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+@dataclass(frozen=True)
+class ProblemsConfig:
+    """Which problems to solve."""
+
+    kind: Literal[PROBLEM_KINDS] = _field(
+        "seed_point2d",
+        "Problem set: `seed_point2d` (the lesson's 2-D example), `planar_arm` (built-in planar "
+        "arm problem) or `mbm` (MotionBenchMaker scenes for a URDF robot).",
+    )
+    path: str | None = _field(
+        None,
+        "`mbm`: a scene folder (with `sceneNNNN.yaml`/`requestNNNN.yaml`) or a folder of scene "
+        "folders (every one is loaded). Relative to the config file.",
+        path=True,
+    )
+    limit: int | None = _field(
+        None, "`mbm`: at most this many problems per scene (null: all).", minimum=1
+    )
+    options: dict[str, Any] = _field(
+        {},
+        "Keyword arguments of the built-in problem factory (`chomp_jax.problems.builtin`), "
+        "checked against its signature.",
+    )
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The robot for problem sets that load one from files."""
+
+    path: str | None = _field(
+        None,
+        "`mbm`: robot folder (or URDF file); null: the folder that holds the scene folders. "
+        "Relative to the config file.",
+        path=True,
+    )
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """One planner: its class name, a label and every hyperparameter.
+
+    Attributes:
+      name: planner class key (a key of ``chomp_jax.planners.PLANNERS``).
+      label: unique label used in results, plots and summaries (default: ``name``).
+      params: every hyperparameter of the planner class (defaults filled in), by field name.
+
+    """
+
+    name: str
+    label: str
+    params: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A hyperparameter grid (or list of combinations) solved in one compiled vmapped call."""
+
+    planner: str | None = _field(
+        None, "Label of the planner to sweep (null: the first planner)."
+    )
+    grid: dict[str, tuple[Any, ...]] | tuple[dict[str, Any], ...] = _field(
+        {},
+        "Either a mapping `hyperparameter: [values]` (the Cartesian product, first key "
+        "slowest) or a list of mappings `{hyperparameter: value}` (explicit combinations). "
+        "Only traced (float) hyperparameters can be swept in one compile.",
+    )
+    chunk_size: int = _field(
+        64,
+        "Combinations per compiled call; the last chunk is padded so it does not recompile.",
+        minimum=1,
+    )
+
+    def combinations(self) -> tuple[tuple[str, ...], list[dict[str, Any]]]:
+        """Return the swept keys and the list of combinations, in order.
+
+        Returns:
+          ``(keys, combos)``: the swept hyperparameter names and one dict per combination.
+
+        """
+        if isinstance(self.grid, Mapping):
+            if not self.grid:
+                return (), []
+            keys = tuple(self.grid)
+            combos = [dict(zip(keys, vals, strict=True))
+                      for vals in itertools.product(*self.grid.values())]
+            return keys, combos
+        keys: list[str] = []
+        for combo in self.grid:
+            keys.extend(k for k in combo if k not in keys)
+        return tuple(keys), [dict(c) for c in self.grid]
+
+    def shape(self) -> tuple[int, ...] | None:
+        """Return the grid shape for a Cartesian grid, None for an explicit list."""
+        if isinstance(self.grid, Mapping):
+            return tuple(len(v) for v in self.grid.values())
+        return None
+
+
+def default_planners() -> list[dict[str, Any]]:
+    """Return the raw ``planners`` list of a config that gives none: one default CHOMP."""
+    return [{"name": "chomp"}]
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole experiment."""
+
+    problems: ProblemsConfig = _field(ProblemsConfig(), "Problem set.")
+    robot: RobotConfig = _field(RobotConfig(), "Robot files.")
+    backend: str = _field(
+        DEFAULT_BACKEND,
+        "Collision backend handed to `solve` (" + " or ".join(f"`{b}`" for b in BACKENDS) + ").",
+    )
+    planners: tuple[PlannerConfig, ...] = _field(
+        (),
+        f"List of planners, each `{{name: {'|'.join(PLANNERS)}, label: ..., "
+        "<hyperparameter>: value}`; hyperparameters not given take the planner class defaults "
+        "(tables below).",
+    )
+    num_waypoints: int = _field(32, "Waypoints T per trajectory, start and goal included.",
+                                minimum=3)
+    num_seeds: int = _field(4, "Initial trajectories per problem; the best valid one wins.",
+                            minimum=1)
+    batch_size: int = _field(
+        1,
+        "Problems per compiled (vmapped) call, rounded up to a multiple of the JAX device "
+        "count (the batch is sharded over the devices); 0: all in one call. The last batch "
+        "is padded. "
+        "With 1, `solve_time_s` is each problem's own time and every problem stops as soon "
+        "as it is solved; a vmapped batch runs until its slowest member stops (worth it on "
+        "accelerators, not on a CPU).",
+        minimum=0,
+    )
+    seed: int = _field(0, "Random seed; problem i gets key `fold_in(key(seed), i)`.")
+    out: str = _field("runs/out", "Output folder (relative to the working directory).")
+    x64: bool = _field(False, "Solve in float64 (`jax_enable_x64` for the run only).")
+    warmup: bool = _field(
+        True,
+        "Run the first compiled call once, untimed, before timing (its one-off overhead is "
+        "~20 ms on a CPU); turn off when one call is long.",
+    )
+    solve_options: dict[str, Any] = _field(
+        {},
+        "Other keyword options of `chomp_jax.solve` (e.g. `check_resolution`, `check_points`, "
+        "`check_every`), checked against its signature; the resolved config lists them all.",
+    )
+    sweep: SweepConfig = _field(SweepConfig(), "Hyperparameter sweep (`chomp-jax sweep`).")
+    source: str | None = _field(None, "The config file (filled in by the loader).",
+                                internal=True)
+
+    def planner(self, label: str | None = None) -> PlannerConfig:
+        """Return the planner with this label (None: the first)."""
+        if label is None:
+            return self.planners[0]
+        for p in self.planners:
+            if p.label == label:
+                return p
+        raise KeyError(label)
