@@ -97,7 +97,7 @@ def main() -> None:
           "| fwd compile s | fwd best ms | fwd median ms |")
     print("|---|---|---|---|---|---|---|---|")
     dists = {}
-    from chomp_jax._xla import cpu_jit
+    from chomp_jax.runtime import cpu_jit
 
     for name in ("spheres", "mjx"):
         backend = get_backend(name, **({"margin": margin} if name == "mjx" else {}))

@@ -146,7 +146,7 @@ def _point_setup(dtype_name):
 
     def state_cost(traj):
         return collision_state_costs(problem, traj, stomp.obstacle_weight, stomp.clearance,
-                                     stomp.joint_limit_weight, "spheres")
+                                     stomp.joint_limit_weight)
 
     return problem, chomp, stomp, metric, seeds, state_cost
 
@@ -155,25 +155,25 @@ def _ours_step_fns(problem, chomp, stomp, metric, state_cost, backend="spheres")
     """Jitted vmapped CHOMP and STOMP steps (and init), plus 10-step scans."""
     import jax
 
-    from chomp_jax.planners.chomp import chomp_init, chomp_step
-    from chomp_jax.planners.stomp import stomp_init, stomp_step
+    from chomp_jax import PlanContext
+    from chomp_jax.collision import get_backend
 
-    c_init = jax.jit(jax.vmap(lambda q: chomp_init(chomp, problem, metric, q, backend)))
-    c_step = jax.jit(jax.vmap(lambda s: chomp_step(chomp, problem, metric, s, None, backend)))
-    s_init = jax.jit(jax.vmap(lambda q: stomp_init(stomp, problem, metric, q, state_cost)))
-    s_step = jax.jit(jax.vmap(lambda s, k: stomp_step(stomp, problem, metric, s, k,
-                                                      state_cost)))
+    c_ctx = PlanContext(problem, metric, chomp.state_cost(problem, get_backend(backend)))
+    s_ctx = PlanContext(problem, metric, state_cost)
+    c_init = jax.jit(jax.vmap(lambda q: chomp.init(c_ctx, q)))
+    c_step = jax.jit(jax.vmap(lambda s: chomp.step(c_ctx, s, None)))
+    s_init = jax.jit(jax.vmap(lambda q: stomp.init(s_ctx, q)))
+    s_step = jax.jit(jax.vmap(lambda s, k: stomp.step(s_ctx, s, k)))
 
     def c_scan(states):
         def body(s, _):
-            return jax.vmap(lambda x: chomp_step(chomp, problem, metric, x, None, backend))(s)
+            return jax.vmap(lambda x: chomp.step(c_ctx, x, None))(s)
         return jax.lax.scan(body, states, None, length=10)[0]
 
     def s_scan(states, keys):
         def body(s, k):
             ks = jax.random.split(k, keys.shape[0])
-            return jax.vmap(lambda x, kk: stomp_step(stomp, problem, metric, x, kk,
-                                                     state_cost))(s, ks)[0], None
+            return jax.vmap(lambda x, kk: stomp.step(s_ctx, x, kk))(s, ks)[0], None
         return jax.lax.scan(body, states, jax.random.split(keys[0], 10))[0]
 
     return c_init, c_step, s_init, s_step, jax.jit(c_scan), jax.jit(s_scan)
@@ -323,7 +323,7 @@ def worker_panda(args):
 
     def state_cost(traj):
         return collision_state_costs(problem, traj, stomp.obstacle_weight, stomp.clearance,
-                                     stomp.joint_limit_weight, "spheres")
+                                     stomp.joint_limit_weight)
 
     for num_t in (32, 64):
         metric = jax.jit(make_metric, static_argnums=0)(num_t, chomp.derivative_weights,
@@ -708,9 +708,9 @@ def _normal_via_primitive(key, count, dtype):
     from jax import lax
     from jax.extend.random import threefry_2x32
 
-    from chomp_jax.linalg.random import _normals_from_words
+    from chomp_jax.linalg.random import normals_from_words
 
-    return _normals_from_words(threefry_2x32(jax.random.key_data(key),
+    return normals_from_words(threefry_2x32(jax.random.key_data(key),
                                              lax.iota(np.uint32, count)), dtype)
 
 
@@ -718,8 +718,9 @@ def worker_probes(args):
     import jax
     import jax.numpy as jnp
 
+    from chomp_jax import PlanContext
+    from chomp_jax.collision import SpheresBackend
     from chomp_jax.linalg import cho_solve_banded, sample_banded
-    from chomp_jax.planners.chomp import total_cost
     from chomp_jax.planners.metric import smooth_limit_correction
     from chomp_jax.planners.optax_transform import scale_to_max_abs
 
@@ -733,7 +734,9 @@ def worker_probes(args):
     traj = jnp.concatenate([jnp.broadcast_to(problem.start, (batch, 1, dof)), q,
                             jnp.broadcast_to(problem.goal, (batch, 1, dof))], axis=1)
     rollouts = jnp.broadcast_to(traj[:, None], (batch, num_new) + traj.shape[1:])
-    cost = functools.partial(total_cost, chomp, problem, metric, backend="spheres")
+    c_ctx = PlanContext(problem, metric, chomp.state_cost(problem, SpheresBackend()))
+    s_ctx = PlanContext(problem, metric, state_cost)
+    cost = functools.partial(chomp.objective, c_ctx)
     v = lambda f: jax.jit(jax.vmap(f))  # noqa: E731
 
     from chomp_jax.costs import sphere_world_distances
@@ -745,7 +748,7 @@ def worker_probes(args):
 
     def cost_direct(x):
         # U of the point robot written directly (2-D, one formula per term, no padding to
-        # 3-D, no obstacle groups or masks): the same value as total_cost.
+        # 3-D, no obstacle groups or masks): the same value as Chomp.objective.
         t = jnp.concatenate([problem.start[None], x, problem.goal[None]], 0)
         dt = 1.0 / (t.shape[0] - 1)
         d = safe_norm(t[:, None, :] - sph.center[None, :, :2], -1) - sph.radius
@@ -771,7 +774,7 @@ def worker_probes(args):
     rollouts16 = jnp.broadcast_to(q[:, None], (batch, num_k, n, dof))
 
     def probabilities(c, r, x):
-        # The probability-weighted noise of stomp_step (finite costs; same formulas).
+        # The probability-weighted noise of Stomp.step (finite costs; same formulas).
         lo, hi = jnp.min(c, axis=0), jnp.max(c, axis=0)
         norm = (c - lo) / jnp.maximum(hi - lo, 1e-12)
         e = jnp.exp(-stomp.temperature * norm)
@@ -788,11 +791,10 @@ def worker_probes(args):
     # The whole STOMP step, and the same step traced with b2f2e25's normals (identical
     # numbers, checked below): the effect of the unrolled hash inside the fused step.
     from chomp_jax.linalg import banded as banded_mod
-    from chomp_jax.planners.stomp import stomp_init, stomp_step
 
-    s_state = jax.jit(jax.vmap(lambda x: stomp_init(stomp, problem, metric, x, state_cost)))(q)
-    s_step = v(lambda st, k: stomp_step(stomp, problem, metric, st, k, state_cost))
-    s_step_primitive = v(lambda st, k: stomp_step(stomp, problem, metric, st, k, state_cost))
+    s_state = jax.jit(jax.vmap(lambda x: stomp.init(s_ctx, x)))(q)
+    s_step = v(lambda st, k: stomp.step(s_ctx, st, k))
+    s_step_primitive = v(lambda st, k: stomp.step(s_ctx, st, k))
     shipped = banded_mod.standard_normal
     banded_mod.standard_normal = lambda key, shape, dtype: _normal_via_primitive(
         key, math.prod(shape), dtype).reshape(shape)

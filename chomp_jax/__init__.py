@@ -7,21 +7,37 @@ The public API is flat; see the README for a tour.
 from chomp_jax import _xla  # noqa: F401, I001
 from chomp_jax.planners.chomp import Chomp, chomp_optax_chain
 from chomp_jax.planners.grid import hyper_grid
+from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.optax_transform import covariant_preconditioner, scale_to_max_abs
 from chomp_jax.planners.stomp import Stomp
 from chomp_jax.problems.problem import Problem, problem_axes, stack_problems
-from chomp_jax.solver.result import STATUS_NAMES, Result, status_message, status_name
 from chomp_jax.robots.base import Robot
 from chomp_jax.robots.planar import planar_arm
 from chomp_jax.robots.point import point_robot
-from chomp_jax.solver import fine_check, jit_solve, make_seeds, solve, validate_inputs
+from chomp_jax.solver import (
+    STATUS_NAMES,
+    Check,
+    Result,
+    Status,
+    fine_check,
+    jit_solve,
+    make_seeds,
+    solve,
+    status_message,
+    status_name,
+    validate_inputs,
+)
 
 __all__ = [
     "STATUS_NAMES",
+    "Check",
     "Chomp",
+    "PlanContext",
+    "Planner",
     "Problem",
     "Result",
     "Robot",
+    "Status",
     "Stomp",
     "chomp_optax_chain",
     "covariant_preconditioner",

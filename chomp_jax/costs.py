@@ -12,7 +12,11 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from chomp_jax.collision import CollisionBackend, SpheresBackend
 from chomp_jax.numerics import safe_norm
+
+SPHERES = SpheresBackend()
+"""The default collision backend of every cost."""
 
 
 def obstacle_potential(d: jax.Array, clearance: jax.Array) -> jax.Array:
@@ -34,34 +38,26 @@ def obstacle_potential(d: jax.Array, clearance: jax.Array) -> jax.Array:
     return jnp.where(d < 0, inside, jnp.where(d < eps, band, 0.0))
 
 
-def sphere_world_distances(problem: Any, traj: jax.Array, backend: str = "spheres"):
+def sphere_world_distances(problem: Any, traj: jax.Array,
+                           backend: CollisionBackend = SPHERES):
     """Sphere centres and signed sphere-to-world distances along a trajectory.
 
     Args:
       problem: a ``Problem`` (robot, world, start, goal).
       traj: (T, dof) configurations (any number of rows).
-      backend: static collision backend name ("spheres" or "mjx").
+      backend: static ``CollisionBackend`` (``chomp_jax.collision.get_backend``).
 
     Returns:
       centers: (T, S, 3) sphere centres.
       dist: (T, S) signed distance of each sphere's surface to the nearest obstacle.
     """
-    robot, world = problem.robot, problem.world
+    robot = problem.robot
     centers = robot.sphere_centers(traj)
-    if backend == "spheres":
-        from chomp_jax.geometry import world_distance
-
-        dist = world_distance(world, centers, robot.radii)
-    else:
-        from chomp_jax.collision import get_backend
-
-        fn = get_backend(backend)
-        dist = jax.vmap(lambda q: fn(robot, world, q))(traj)
-    return centers, dist
+    return centers, backend.sphere_distances(problem.world, centers, robot.radii)
 
 
 def obstacle_costs(
-    problem: Any, traj: jax.Array, clearance: jax.Array, backend: str = "spheres"
+    problem: Any, traj: jax.Array, clearance: jax.Array, backend: CollisionBackend = SPHERES
 ) -> jax.Array:
     """Per-waypoint obstacle cost weighted by workspace speed (CHOMP paper, eq. 3).
 
@@ -73,7 +69,7 @@ def obstacle_costs(
       problem: ``Problem``.
       traj: (T, dof) full trajectory.
       clearance: ε (traced).
-      backend: static collision backend.
+      backend: static ``CollisionBackend``.
 
     Returns:
       (T,) per-waypoint costs.
@@ -114,7 +110,7 @@ def collision_state_costs(
     obstacle_weight: jax.Array,
     clearance: jax.Array,
     joint_limit_weight: jax.Array,
-    backend: str = "spheres",
+    backend: CollisionBackend = SPHERES,
 ) -> jax.Array:
     """Weighted sum of the state costs per waypoint (obstacle, self, joint limits), (T,)."""
     obs = obstacle_costs(problem, traj, clearance, backend)
@@ -123,13 +119,13 @@ def collision_state_costs(
     return obstacle_weight * (obs + slf) + joint_limit_weight * jl
 
 
-def trajectory_clearance(problem: Any, points: jax.Array, backend: str = "spheres"):
+def trajectory_clearance(problem: Any, points: jax.Array, backend: CollisionBackend = SPHERES):
     """Minimum signed distances over configurations: world and self.
 
     Args:
       problem: ``Problem``.
       points: (M, dof) configurations.
-      backend: static backend.
+      backend: static ``CollisionBackend``.
 
     Returns:
       world_min: (M,) min sphere-to-world distance per configuration.

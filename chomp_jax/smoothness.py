@@ -113,16 +113,40 @@ def smoothness_cost(q: jax.Array, k_ab: jax.Array, b: jax.Array, c: jax.Array) -
     return 0.5 * jnp.sum(q * banded_matvec(k_ab, q)) + jnp.sum(b * q) + c
 
 
+def finite_differences(traj: jax.Array, order: int) -> jax.Array:
+    """Unscaled forward differences A_d q̃ of a full trajectory (T, dof): (T − d, dof)."""
+    num_waypoints = traj.shape[0]
+    coef = difference_coefficients(order)
+    return sum(coef[k] * traj[k : num_waypoints - order + k] for k in range(order + 1))
+
+
 def smoothness_cost_direct(traj: jax.Array, weights: jax.Array) -> jax.Array:
     """Φ_smooth computed from finite differences of a full trajectory (T, dof).
 
-    Independent of K and b: used as a reference and by STOMP's per-rollout control cost.
+    Independent of K and b: equal to ½qᵀKq + bᵀq + c with the same gradient Kq + b, without
+    the float32 cancellation of that form's large terms. CHOMP's objective uses it.
     """
     num_waypoints = traj.shape[0]
     dt = 1.0 / (num_waypoints - 1)
     total = 0.0
     for d in range(1, weights.shape[0] + 1):
-        coef = difference_coefficients(d)
-        diff = sum(coef[k] * traj[k : num_waypoints - d + k] for k in range(d + 1))
+        diff = finite_differences(traj, d)
         total = total + 0.5 * weights[d - 1] * dt ** (1 - 2 * d) * jnp.sum(diff * diff)
+    return total
+
+
+def smoothness_per_waypoint(traj: jax.Array, weights: jax.Array) -> jax.Array:
+    """Φ_smooth of a full trajectory (T, dof) split over its T waypoints, (T,).
+
+    Row i of A_d spans waypoints i … i + d; its term is charged to waypoint i + d // 2, so
+    the (T,) terms sum to ``smoothness_cost_direct``. STOMP's per-timestep control cost.
+    """
+    num_waypoints = traj.shape[0]
+    dt = 1.0 / (num_waypoints - 1)
+    total = jnp.zeros((num_waypoints,), traj.dtype)
+    for d in range(1, weights.shape[0] + 1):
+        diff = finite_differences(traj, d)
+        rows = 0.5 * weights[d - 1] * dt ** (1 - 2 * d) * jnp.sum(diff * diff, axis=-1)
+        lead = d // 2
+        total = total + jnp.pad(rows, (lead, d - lead))
     return total

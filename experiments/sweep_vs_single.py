@@ -25,7 +25,8 @@ import time
 import jax
 import numpy as np
 
-from chomp_jax.app import cli, report
+from chomp_jax import runtime
+from chomp_jax.app import commands, report
 from chomp_jax.app.config import build_planner, load_config
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
@@ -53,9 +54,9 @@ def run(cfg, args) -> int:
     n = len(combos)
     planners = [build_planner(dataclasses.replace(pc, params={**pc.params, **c}))
                 for c in combos]
-    problems = cli.build_problems(cfg)
-    keys = cli.problem_keys(cfg.seed, len(problems))
-    opts = cli.solve_kwargs(cfg)
+    problems = commands.build_problems(cfg)
+    keys = runtime.problem_keys(cfg.seed, len(problems))
+    opts = commands.solve_kwargs(cfg)
     rows = []
 
     # 1. The sweep: one compile, vmapped calls of `chunk` combinations each.
@@ -63,7 +64,7 @@ def run(cfg, args) -> int:
     sweep_success = None
     for chunk in chunks:
         t0 = time.perf_counter()
-        sweep = cli.solve_sweep(problems, planners, keys, opts, chunk_size=chunk,
+        sweep = runtime.solve_sweep(problems, planners, keys, opts, chunk_size=chunk,
                                 warmup=True)
         total = time.perf_counter() - t0
         calls = len(sweep.call_times_s)
@@ -74,16 +75,16 @@ def run(cfg, args) -> int:
         sweep_success = success if sweep_success is None else sweep_success
 
     # 2. One jitted single-combination solve, compiled once, called n times.
-    fn = jax.jit(cli.batched_solve_fn(opts))
+    fn = jax.jit(runtime.batched_solve_fn(opts))
     probs = problems.take(np.arange(len(problems)))
     t0 = time.perf_counter()
-    compiled = fn.lower(probs, cli.planner_arrays(planners[0]), keys).compile()
+    compiled = fn.lower(probs, runtime.planner_arrays(planners[0]), keys).compile()
     compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(probs, cli.planner_arrays(planners[0]), keys))  # warm-up
+    jax.block_until_ready(compiled(probs, runtime.planner_arrays(planners[0]), keys))  # warm-up
     times, single_success = [], []
     for planner in planners:
         t1 = time.perf_counter()
-        out = jax.block_until_ready(compiled(probs, cli.planner_arrays(planner), keys))
+        out = jax.block_until_ready(compiled(probs, runtime.planner_arrays(planner), keys))
         times.append(time.perf_counter() - t1)
         single_success.append(np.asarray(out.success))
     rows.append({"mode": f"{n} single runs, one jit", "compiles": 1, "compile_s": compile_s,
@@ -95,7 +96,7 @@ def run(cfg, args) -> int:
     if k > 0:
         comp, solve = [], []
         for planner in planners[:k]:
-            out = cli.solve_batched(problems, planner, keys, opts)
+            out = runtime.solve_batched(problems, planner, keys, opts)
             comp.append(out.compile_time_s)
             solve.append(float(sum(out.call_times_s)))
         scale = n / k

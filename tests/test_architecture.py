@@ -24,7 +24,7 @@ LAYERS: dict[float, tuple[str, ...]] = {
     6: ("chomp_jax.solver.*",),
     7: ("chomp_jax.runtime.*",),
     7.5: ("chomp_jax",),  # the flat public API: anything but app
-    8: ("chomp_jax.app.*",),
+    8: ("chomp_jax.app.*", "chomp_jax.__main__"),
 }
 
 

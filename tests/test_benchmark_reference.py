@@ -1,6 +1,6 @@
 """The NumPy/SciPy reference of benchmarks/ computes the library's CHOMP and STOMP steps.
 
-One step of ``benchmarks/reference.py`` equals ``chomp_step`` / ``stomp_step`` to 1e-8 in
+One step of ``benchmarks/reference.py`` equals ``Chomp.step`` / ``Stomp.step`` to 1e-8 in
 float64 on the 2-D point problem (perturbed off the symmetric line, with and without active
 joint limits and update cap), and STOMP gets the library's noise by drawing the same
 standard normals with ``jax.random``. The Panda reference (MuJoCo C kinematics, NumPy
@@ -17,13 +17,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from chomp_jax import Chomp, Stomp
+from chomp_jax import Chomp, PlanContext, Stomp
+from chomp_jax.collision import SpheresBackend
 from chomp_jax.costs import collision_state_costs
 from chomp_jax.linalg.random import standard_normal
-from chomp_jax.planners.chomp import chomp_init, chomp_step
-from chomp_jax.planners.chomp import total_cost as chomp_total_cost
 from chomp_jax.planners.metric import make_metric
-from chomp_jax.planners.stomp import stomp_init, stomp_step
 from chomp_jax.problems.builtin import seed_point2d
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.point import point_robot
@@ -41,7 +39,8 @@ metric_of = jax.jit(make_metric, static_argnums=0)
 @partial(jax.jit, static_argnums=0)
 def _lib_value_and_grad(num_waypoints, cfg, problem, q):
     metric = make_metric(num_waypoints, cfg.derivative_weights, problem.start, problem.goal)
-    return jax.value_and_grad(lambda x: chomp_total_cost(cfg, problem, metric, x, "spheres"))(q)
+    ctx = PlanContext(problem, metric, cfg.state_cost(problem, SpheresBackend()))
+    return jax.value_and_grad(lambda x: cfg.objective(ctx, x))(q)
 
 
 def _perturbed(problem, num_waypoints, seed=0, amp=0.35):
@@ -64,8 +63,8 @@ def _tight(problem):
 @partial(jax.jit, static_argnums=0)
 def _lib_chomp(num_waypoints, cfg, problem, q0):
     metric = make_metric(num_waypoints, cfg.derivative_weights, problem.start, problem.goal)
-    state = chomp_init(cfg, problem, metric, q0, "spheres")
-    new, cost = chomp_step(cfg, problem, metric, state, None, "spheres")
+    ctx = PlanContext(problem, metric, cfg.state_cost(problem, SpheresBackend()))
+    new, cost = cfg.step(ctx, cfg.init(ctx, q0), None)
     return new.q, cost
 
 
@@ -104,11 +103,12 @@ def test_chomp_gradient_matches_autodiff():
 def _lib_stomp(num_waypoints, cfg, problem, q0, num_steps, keys):
     metric = make_metric(num_waypoints, cfg.derivative_weights, problem.start, problem.goal)
     fn = lambda traj: collision_state_costs(  # noqa: E731
-        problem, traj, cfg.obstacle_weight, cfg.clearance, cfg.joint_limit_weight, "spheres")
-    state = stomp_init(cfg, problem, metric, q0, fn)
+        problem, traj, cfg.obstacle_weight, cfg.clearance, cfg.joint_limit_weight)
+    ctx = PlanContext(problem, metric, fn)
+    state = cfg.init(ctx, q0)
     out = []
     for i in range(num_steps):
-        state, _ = stomp_step(cfg, problem, metric, state, keys[i], fn)
+        state, _ = cfg.step(ctx, state, keys[i])
         out.append(state)
     return out
 

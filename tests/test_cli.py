@@ -8,7 +8,8 @@ import jax
 import numpy as np
 import pytest
 
-from chomp_jax.app import cli
+from chomp_jax import runtime
+from chomp_jax.app import cli, commands
 from chomp_jax.app.config import load_config
 from chomp_jax.app.report import RESULT_KEYS, SWEEP_STAT_COLUMNS, read_jsonl
 
@@ -138,7 +139,7 @@ def test_run_writes_results_schema(seed_run):
     types = {"problem": str, "planner": str, "success": bool, "status": str,
              "joint_names": list, "trajectory": list, "iterations": int, "cost": float,
              "min_distance": float, "solve_time_s": float}
-    from chomp_jax.solver.result import STATUS_NAMES
+    from chomp_jax import STATUS_NAMES
 
     for r in records:
         assert list(r)[: len(RESULT_KEYS)] == list(RESULT_KEYS)
@@ -218,13 +219,13 @@ def test_sweep_csv_and_equals_single_solves(tmp_path):
 
     cfg = load_config(SEED_CONFIG, SWEEP)
     pc = cfg.planner("chomp")
-    fn = jax.jit(lambda p, pl, k: solve(p, pl, k, **cli.solve_kwargs(cfg)))
+    fn = jax.jit(lambda p, pl, k: solve(p, pl, k, **commands.solve_kwargs(cfg)))
     with jax.enable_x64(cfg.x64):  # as the CLI does (the test session runs in x64)
-        problem = cli.build_problems(cfg).take(0)
-        key = cli.problem_keys(cfg.seed, 1)[0]
+        problem = commands.build_problems(cfg).take(0)
+        key = runtime.problem_keys(cfg.seed, 1)[0]
         for row, combo in zip(sweep_rows, cfg.sweep.combinations()[1], strict=True):
             planner = build_planner(type(pc)(pc.name, pc.label, {**pc.params, **combo}))
-            single = fn(problem, cli.planner_arrays(planner), key)
+            single = fn(problem, runtime.planner_arrays(planner), key)
             assert row["success"] == bool(single.success)
             assert row["iterations"] == int(single.iterations)
             assert row["seed_index"] == int(single.seed_index)

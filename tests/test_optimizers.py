@@ -10,11 +10,10 @@ import numpy as np
 import optax
 import pytest
 
-from chomp_jax import Chomp, Stomp, covariant_preconditioner, make_seeds, solve
+from chomp_jax import Chomp, PlanContext, Stomp, covariant_preconditioner, make_seeds, solve
+from chomp_jax.collision import SpheresBackend
 from chomp_jax.geometry import world_distance
-from chomp_jax.planners.chomp import chomp_init, chomp_step
 from chomp_jax.planners.metric import make_metric, smooth_limit_correction
-from chomp_jax.planners.stomp import stomp_init, stomp_step
 from chomp_jax.problems.builtin import seed_point2d, spheres_world
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.point import point_robot
@@ -56,8 +55,9 @@ def free_problem(dim=3):
 def _one_chomp_step(num_waypoints, cfg, problem, q0, variant):
     cfg = dataclasses.replace(cfg, variant=variant)
     metric = make_metric(num_waypoints, cfg.derivative_weights, problem.start, problem.goal)
-    state = chomp_init(cfg, problem, metric, q0, "spheres")
-    new, _ = chomp_step(cfg, problem, metric, state, None, "spheres")
+    ctx = PlanContext(problem, metric, cfg.state_cost(problem, SpheresBackend()))
+    state = cfg.init(ctx, q0)
+    new, _ = cfg.step(ctx, state, None)
     return new.q
 
 
@@ -158,8 +158,9 @@ def test_stomp_noise_covariance_is_scaled_k_inverse():
 
     @jax.jit
     def steps(keys):
-        state = stomp_init(cfg, problem, metric, q0, state_cost)
-        return jax.vmap(lambda k: stomp_step(cfg, problem, metric, state, k, state_cost)[0])(keys)
+        ctx = PlanContext(problem, metric, state_cost)
+        state = cfg.init(ctx, q0)
+        return jax.vmap(lambda k: cfg.step(ctx, state, k)[0])(keys)
 
     new = steps(jax.random.split(jax.random.PRNGKey(0), num_samples))
     np.testing.assert_allclose(new.scale, cfg.noise_scale * cfg.noise_decay, rtol=1e-12)
@@ -306,8 +307,8 @@ def test_stomp_nan_rollout_cost_is_not_swallowed():
     def steps(key):
         out = {}
         for fn in (prefers_up, prefers_up_nan_low, flat):
-            state = stomp_init(cfg, problem, metric, q0, fn)
-            out[fn.__name__] = stomp_step(cfg, problem, metric, state, key, fn)[0].q
+            ctx = PlanContext(problem, metric, fn)
+            out[fn.__name__] = cfg.step(ctx, cfg.init(ctx, q0), key)[0].q
         return out
 
     out = {k: np.asarray(v) for k, v in steps(jax.random.PRNGKey(1)).items()}

@@ -39,31 +39,32 @@ SCRIPT = textwrap.dedent("""
     import dataclasses, json, sys
     import jax, numpy as np
     jax.config.update("jax_enable_x64", True)  # the config asks for x64 (as the CLI does)
-    from chomp_jax.app import cli
+    from chomp_jax import runtime
+    from chomp_jax.app import commands
     from chomp_jax.runtime import parallel
     from chomp_jax.app.config import build_planner, load_config
 
     assert len(jax.devices()) == 2, jax.devices()
     layout = sys.argv[1]
     cfg = load_config(sys.argv[2], sys.argv[3:])
-    base = cli.build_problems(cfg)
+    base = commands.build_problems(cfg)
     # Three problems (the seed example with three goals): two devices need padding.
     goals = np.array([[1.0, 0.0], [1.0, 0.3], [0.9, -0.4]], base.stacked.goal.dtype)
-    probs = cli.ProblemSet(("a", "b", "c"), dataclasses.replace(
+    probs = runtime.ProblemSet(("a", "b", "c"), dataclasses.replace(
         base.take(np.zeros(3, int)), goal=goals))
-    keys = cli.problem_keys(cfg.seed, 3)
-    opts = cli.solve_kwargs(cfg)
+    keys = runtime.problem_keys(cfg.seed, 3)
+    opts = commands.solve_kwargs(cfg)
     mesh = parallel.device_mesh() if layout == "two" else parallel.device_mesh(
         jax.devices()[:1])
     pc = cfg.planner("chomp")
     out = {}
-    r = cli.solve_batched(probs, build_planner(pc), keys, opts, mesh=mesh)
+    r = runtime.solve_batched(probs, build_planner(pc), keys, opts, mesh=mesh)
     out["run"] = {k: np.asarray(v).tolist() for k, v in r.result._asdict().items()}
     out["run_meta"] = [r.call_size, r.num_devices]
     # Sweep: 3 combinations in chunks of 2 (padded to the device count).
     planners = [build_planner(dataclasses.replace(pc, params={**pc.params, "step_size": s}))
                 for s in (0.1, 0.2, 0.3)]
-    r = cli.solve_sweep(probs, planners, keys, opts, chunk_size=2, mesh=mesh)
+    r = runtime.solve_sweep(probs, planners, keys, opts, chunk_size=2, mesh=mesh)
     out["sweep"] = {k: np.asarray(v).tolist() for k, v in r.result._asdict().items()}
     out["sweep_meta"] = [r.call_size, r.num_devices]
     print(json.dumps(out))

@@ -135,17 +135,17 @@ def test_fine_check_agrees_with_dense_numpy(case):
         assert np.all(np.linalg.norm(traj, axis=1) - 0.5 > 0)
     info = fine_check_jit(problem, jnp.asarray(traj), 0.005, CHECK_POINTS)
     exact = np_min_distance(traj, [[0.0, 0.0]], [0.5])
-    spacing = float(info["spacing"])
+    spacing = float(info.spacing)
     assert spacing <= 0.005
-    assert exact <= float(info["min_distance"]) + 1e-12
-    assert float(info["min_distance"]) - exact <= spacing
-    assert bool(info["collision_free"]) == (float(info["min_distance"]) >= 0)
+    assert exact <= float(info.min_distance) + 1e-12
+    assert float(info.min_distance) - exact <= spacing
+    assert bool(info.collision_free) == (float(info.min_distance) >= 0)
     expected_valid = {"chord_cuts_disc": False, "free_detour": True, "straight_line": False}
     if case in expected_valid:
-        assert bool(info["valid"]) == expected_valid[case]
+        assert bool(info.valid) == expected_valid[case]
         assert (exact >= 0) == expected_valid[case]
     if case == "straight_line":
-        np.testing.assert_allclose(float(info["min_distance"]), -0.5, atol=spacing)
+        np.testing.assert_allclose(float(info.min_distance), -0.5, atol=spacing)
 
 
 # ---------------------------------------------------------------- vmap over problems

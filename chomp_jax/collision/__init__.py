@@ -1,13 +1,16 @@
-"""Collision backends with one contract, chosen statically by name.
+"""Collision backends with one contract (``CollisionBackend``), chosen once from a table.
 
-``get_backend(name)(robot, world, q)`` returns the (S,) signed distances of the robot's
-collision spheres to the world (min over obstacles) for one configuration ``q`` (dof,);
-``jax.vmap`` it over configurations or problems, ``jax.grad`` through it.
+``get_backend(name_or_backend)`` returns a frozen, hashable backend object; every cost and
+check takes that object, never a name. ``backend.sphere_distances(world, centers, radii)``
+gives (..., S) signed distances of sphere surfaces to the world, and
+``backend(robot, world, q)`` the (S,) distances at one configuration; ``jax.vmap`` and
+``jax.grad`` go through both.
 
-* ``"spheres"`` (default): robot sphere centres + analytic primitive distances; exact for
-  every primitive kind and unclipped; the faster backend (``benchmarks/collision_backends.py``).
-* ``"mjx"``: MuJoCo MJX's collision pipeline; exact only within its ``margin`` (clipped to
-  ``margin`` beyond) and inexact for cylinders; needs a robot from ``load_robot``.
+* ``"spheres"`` (``SpheresBackend``, default): analytic primitive distances in pure JAX;
+  exact for every primitive kind and unclipped; the faster backend on the CPU
+  (``benchmarks/collision_backends.py``).
+* ``"mjx"`` (``MjxBackend``): MuJoCo MJX's collision pipeline; exact only within its
+  ``margin`` (clipped beyond) and inexact for cylinders.
 
 ``check_trajectory_mujoco`` (in ``chomp_jax.collision.check``) is an independent MuJoCo-C
 checker for confirming results.
@@ -15,43 +18,55 @@ checker for confirming results.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
+from chomp_jax.collision.base import CollisionBackend
 from chomp_jax.collision.spheres import SpheresBackend
 
 BACKENDS = ("spheres", "mjx")
-"""Names accepted by ``get_backend``."""
+"""Names accepted by ``get_backend``, in the order of the docs."""
 
 DEFAULT_BACKEND = "spheres"
 """The default backend (faster at equal accuracy on the CPU)."""
 
 
-def get_backend(name: str = DEFAULT_BACKEND, **options: Any) -> Any:
-    """Return a collision backend by name.
+def _backend_class(name: str) -> type[CollisionBackend]:
+    if name == "spheres":
+        return SpheresBackend
+    if name == "mjx":
+        # MJX is imported only when its backend is asked for.
+        from chomp_jax.collision.mjx_backend import MjxBackend
+
+        return MjxBackend
+    raise ValueError(f"unknown collision backend {name!r}; expected one of {BACKENDS}")
+
+
+def get_backend(backend: str | CollisionBackend = DEFAULT_BACKEND,
+                **options: Any) -> CollisionBackend:
+    """Return a collision backend object from its name (or the object itself).
 
     Args:
-      name: ``"spheres"`` or ``"mjx"``.
-      **options: backend options (``margin`` for ``"mjx"``).
+      backend: ``"spheres"``, ``"mjx"`` or a ``CollisionBackend`` (returned as is).
+      **options: the backend's fields (``margin`` for ``"mjx"``); only with a name.
 
     Returns:
-      A hashable callable ``backend(robot, world, q) -> (S,)`` with ``.name`` and
-      ``.distances``.
+      The frozen, hashable ``CollisionBackend``.
 
     Raises:
       ValueError: for an unknown name or option.
     """
-    if name == "spheres":
+    if isinstance(backend, CollisionBackend):
         if options:
-            raise ValueError(f"the spheres backend takes no options; got {sorted(options)}")
-        return SpheresBackend()
-    if name == "mjx":
-        from chomp_jax.collision.mjx_backend import MjxBackend
-
-        unknown = set(options) - {"margin"}
-        if unknown:
-            raise ValueError(f"unknown options for the mjx backend: {sorted(unknown)}")
-        return MjxBackend(**options)
-    raise ValueError(f"unknown collision backend {name!r}; expected one of {BACKENDS}")
+            raise ValueError("options are given with a backend name, not a backend object")
+        return backend
+    cls = _backend_class(backend)
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise ValueError(f"unknown options for the {backend} backend: {unknown} "
+                         f"(known: {sorted(known)})")
+    return cls(**options)
 
 
 def __getattr__(attr: str) -> Any:
@@ -65,6 +80,7 @@ def __getattr__(attr: str) -> Any:
 __all__ = [
     "BACKENDS",
     "DEFAULT_BACKEND",
+    "CollisionBackend",
     "SpheresBackend",
     "check_trajectory_mujoco",
     "get_backend",

@@ -31,6 +31,7 @@ Accuracy (checked in tests against MuJoCo C ``mj_geomDistance``):
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, ClassVar
 
 import jax
@@ -39,6 +40,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+from chomp_jax.collision.base import CollisionBackend
 from chomp_jax.geometry.build import KINDS, WorldCounts, world_counts
 from chomp_jax.geometry.distance import FAR
 from chomp_jax.geometry.world import World
@@ -78,8 +80,12 @@ class MjxWorldModel:
     counts: WorldCounts
 
 
+@functools.lru_cache(maxsize=32)
 def build_world_model(num_spheres: int, counts: WorldCounts) -> MjxWorldModel:
     """Build the MuJoCo model for S robot spheres and padded obstacle counts.
+
+    Memoised on ``(num_spheres, counts)``: the model depends on nothing else, so every
+    trace of every problem with these sizes shares one host-side model.
 
     Args:
       num_spheres: number S of robot collision spheres.
@@ -223,36 +229,25 @@ def mjx_distances(
 def distances(
     robot: Robot, world: World, q: jax.Array, margin: float = DEFAULT_MARGIN
 ) -> jax.Array:
-    """Signed distance of each robot sphere to the world, by MJX collision.
-
-    Args:
-      robot: any ``Robot`` (its ``fk`` gives the sphere centres).
-      world: one (unbatched) world.
-      q: (dof,) configuration.
-      margin: static distance band (m): exact inside, clipped to ``margin`` beyond.
-
-    Returns:
-      (S,) signed distances (see the module doc for accuracy).
-    """
-    wm = build_world_model(robot.num_spheres, world_counts(world))
-    return mjx_distances(wm, robot.sphere_centers(q), robot.radii, world, margin)
+    """Signed distance of each robot sphere to the world at ``q`` (dof,), by MJX collision."""
+    return MjxBackend(margin).distances(robot, world, q)
 
 
 @dataclasses.dataclass(frozen=True)
-class MjxBackend:
-    """The ``"mjx"`` backend (hashable, so it can be a static argument).
+class MjxBackend(CollisionBackend):
+    """The ``"mjx"`` backend: MuJoCo MJX's collision pipeline (see the module doc).
 
     Attributes:
-      margin: distance band (m) in which distances are exact; clipped beyond.
+      margin: distance band (m) in which distances are exact; clipped to it beyond.
     """
 
     margin: float = DEFAULT_MARGIN
     name: ClassVar[str] = "mjx"
 
-    def distances(self, robot: Robot, world: World, q: jax.Array) -> jax.Array:
-        """See ``chomp_jax.collision.mjx_backend.distances``."""
-        return distances(robot, world, q, self.margin)
-
-    def __call__(self, robot: Robot, world: World, q: jax.Array) -> jax.Array:
-        """Alias of ``distances``."""
-        return distances(robot, world, q, self.margin)
+    def sphere_distances(self, world: World, centers: jax.Array, radii: jax.Array) -> jax.Array:
+        """See ``CollisionBackend.sphere_distances``; exact for ``d < margin``."""
+        wm = build_world_model(radii.shape[0], world_counts(world))
+        fn = lambda c: mjx_distances(wm, c, radii, world, self.margin)  # noqa: E731
+        for _ in range(centers.ndim - 2):
+            fn = jax.vmap(fn)
+        return fn(centers)

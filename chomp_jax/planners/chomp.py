@@ -2,23 +2,25 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 
 from chomp_jax._pytree import pytree_dataclass, static_field
-from chomp_jax.costs import collision_state_costs
-from chomp_jax.planners.metric import Metric, smooth_limit_correction
+from chomp_jax.planners.base import PlanContext, Planner
+from chomp_jax.planners.metric import smooth_limit_correction
 from chomp_jax.planners.optax_transform import covariant_preconditioner, scale_to_max_abs
 from chomp_jax.smoothness import smoothness_cost_direct
 from chomp_jax.trajectory import with_endpoints
 
 
 @pytree_dataclass
-class Chomp:
-    """CHOMP hyperparameters. Float fields are traced (sweepable by vmap); others static.
+class Chomp(Planner):
+    """CHOMP: hyperparameters and the planner protocol (``chomp_jax.planners.base``).
+
+    Float fields are traced (sweepable by vmap); the others are static.
 
     Attributes:
       step_size: α in q ← q − α K⁻¹∇U; α = 1 solves the smoothness term in one step.
@@ -51,7 +53,59 @@ class Chomp:
     num_iterations: int = static_field(default=200)
     variant: Literal["covariant", "optax"] = static_field(default="covariant")
 
-    name = "chomp"
+    name: ClassVar[str] = "chomp"
+    needs_gradient: ClassVar[bool] = True
+    positive_fields: ClassVar[tuple[str, ...]] = (
+        "step_size", "obstacle_weight", "smoothness_weight", "clearance", "max_update")
+    nonnegative_fields: ClassVar[tuple[str, ...]] = (
+        "joint_limit_weight", "tol", "seed_noise", "momentum")
+
+    def init(self, ctx: PlanContext, q0: jax.Array) -> ChompState:
+        """Initial state for interior waypoints q0 (n, dof); its cost comes with the first step."""
+        # Plain CHOMP keeps no optimizer state: an unused (n, dof) momentum buffer would be
+        # copied through every jitted step.
+        opt_state = (chomp_optax_chain(self, ctx.metric.chol).init(q0)
+                     if self.variant == "optax" else ())
+        return ChompState(q0, opt_state, jnp.asarray(jnp.inf, q0.dtype))
+
+    def objective(self, ctx: PlanContext, q: jax.Array) -> jax.Array:
+        """U(q) = w_s Φ_smooth + Σ_t state costs, for interior waypoints q (n, dof)."""
+        problem = ctx.problem
+        traj = with_endpoints(q, problem.start, problem.goal)
+        # ½Σ w_d‖A_d q̃‖² from the differences themselves: equal to ½qᵀKq + bᵀq + c, with the
+        # same gradient Kq + b, but without the float32 cancellation of its large terms.
+        smooth = smoothness_cost_direct(traj, jnp.asarray(self.derivative_weights))
+        return self.smoothness_weight * smooth + jnp.sum(ctx.state_cost(traj))
+
+    def step(self, ctx: PlanContext, state: ChompState, key: jax.Array
+             ) -> tuple[ChompState, jax.Array]:
+        """One CHOMP iteration: q ← q − α K⁻¹∇U(q), capped, then smooth joint-limit correction.
+
+        Args:
+          ctx: problem, metric and state cost.
+          state: ``ChompState``.
+          key: unused (CHOMP is deterministic).
+
+        Returns:
+          (new state, U(state.q)): the cost of the iterate the gradient was taken at.
+        """
+        del key
+        metric = ctx.metric
+        cost, grad = jax.value_and_grad(lambda q: self.objective(ctx, q))(state.q)
+        if self.variant == "optax":
+            updates, opt_state = chomp_optax_chain(self, metric.chol).update(
+                grad, state.opt_state)
+        elif self.variant == "covariant":
+            # Plain CHOMP: one preconditioned step, capped (as a whole) at max_update.
+            step = covariant_preconditioner(metric.chol).update(grad, None)[0] * self.step_size
+            updates = -scale_to_max_abs(self.max_update).update(step, None)[0]
+            opt_state = state.opt_state
+        else:
+            raise ValueError(f"Chomp.variant must be 'covariant' or 'optax', "
+                             f"got {self.variant!r}")
+        q = smooth_limit_correction(
+            state.q + updates, metric.kinv, ctx.problem.robot.lower, ctx.problem.robot.upper)
+        return ChompState(q, opt_state, cost), cost
 
 
 class ChompState(NamedTuple):
@@ -88,55 +142,3 @@ def chomp_optax_chain(cfg: Chomp, chol: jax.Array) -> optax.GradientTransformati
         scale_to_max_abs(cfg.max_update),
         optax.scale(-1.0),
     )
-
-
-def total_cost(cfg: Any, problem: Any, metric: Metric, q: jax.Array, backend: str) -> jax.Array:
-    """U(q) = w_s Φ_smooth + Σ_t state costs, for interior waypoints q (n, dof)."""
-    traj = with_endpoints(q, problem.start, problem.goal)
-    state = collision_state_costs(
-        problem, traj, cfg.obstacle_weight, cfg.clearance, cfg.joint_limit_weight, backend
-    )
-    # ½Σ w_d‖A_d q̃‖² from the differences themselves: equal to ½qᵀKq + bᵀq + c, with the
-    # same gradient Kq + b, but without the float32 cancellation of its large terms.
-    smooth = smoothness_cost_direct(traj, jnp.asarray(cfg.derivative_weights))
-    return cfg.smoothness_weight * smooth + jnp.sum(state)
-
-
-def chomp_init(cfg: Chomp, problem: Any, metric: Metric, q0: jax.Array, backend: str):
-    """Initial state for interior waypoints q0 (n, dof); its cost is filled by the first step."""
-    # Plain CHOMP keeps no optimizer state: an unused (n, dof) momentum buffer would be
-    # copied through every jitted step.
-    opt_state = chomp_optax_chain(cfg, metric.chol).init(q0) if cfg.variant == "optax" else ()
-    return ChompState(q0, opt_state, jnp.asarray(jnp.inf, q0.dtype))
-
-
-def chomp_step(cfg: Chomp, problem: Any, metric: Metric, state: ChompState, key, backend: str):
-    """One CHOMP iteration: q ← q − α K⁻¹∇U(q), capped, then smooth joint-limit correction.
-
-    Args:
-      cfg: ``Chomp`` hyperparameters.
-      problem: ``Problem``.
-      metric: factored smoothness metric.
-      state: ``ChompState``.
-      key: unused (CHOMP is deterministic); kept so CHOMP and STOMP share a driver.
-      backend: static collision backend.
-
-    Returns:
-      (new state, U(state.q)): the cost of the iterate the gradient was taken at.
-    """
-    del key
-    cost, grad = jax.value_and_grad(lambda q: total_cost(cfg, problem, metric, q, backend))(
-        state.q)
-    if cfg.variant == "optax":
-        updates, opt_state = chomp_optax_chain(cfg, metric.chol).update(grad, state.opt_state)
-    elif cfg.variant == "covariant":
-        # Plain CHOMP: one preconditioned step, capped (as a whole) at max_update.
-        step = covariant_preconditioner(metric.chol).update(grad, None)[0] * cfg.step_size
-        updates = -scale_to_max_abs(cfg.max_update).update(step, None)[0]
-        opt_state = state.opt_state
-    else:
-        raise ValueError(f"Chomp.variant must be 'covariant' or 'optax', got {cfg.variant!r}")
-    q = smooth_limit_correction(
-        state.q + updates, metric.kinv, problem.robot.lower, problem.robot.upper
-    )
-    return ChompState(q, opt_state, cost), cost

@@ -13,21 +13,25 @@ STOMP never calls ``jax.grad``: the cost may be a boolean collision test.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.linalg import cho_solve_banded, sample_banded
-from chomp_jax.planners.metric import Metric, smooth_limit_correction
-from chomp_jax.smoothness import difference_coefficients
+from chomp_jax.planners.base import PlanContext, Planner
+from chomp_jax.planners.metric import smooth_limit_correction
+from chomp_jax.smoothness import smoothness_per_waypoint
 from chomp_jax.trajectory import with_endpoints
 
 
 @pytree_dataclass
-class Stomp:
-    """STOMP hyperparameters. Float fields are traced (sweepable by vmap); others static.
+class Stomp(Planner):
+    """STOMP: hyperparameters and the planner protocol (``chomp_jax.planners.base``).
+
+    Float fields are traced (sweepable by vmap); the others are static. STOMP never
+    differentiates its state cost, so ``solve(..., cost_fn=...)`` may hand it any cost.
 
     Attributes:
       noise_scale: largest marginal standard deviation (rad) of the exploration noise.
@@ -59,7 +63,113 @@ class Stomp:
     num_rollouts: int = static_field(default=16)
     num_reuse: int = static_field(default=4)
 
-    name = "stomp"
+    name: ClassVar[str] = "stomp"
+    positive_fields: ClassVar[tuple[str, ...]] = (
+        "obstacle_weight", "smoothness_weight", "clearance", "noise_scale", "temperature",
+        "noise_decay")
+    nonnegative_fields: ClassVar[tuple[str, ...]] = ("joint_limit_weight", "tol", "seed_noise")
+
+    def validate(self) -> None:
+        """``Planner.validate`` plus ``0 <= num_reuse < num_rollouts``."""
+        if not 0 <= self.num_reuse < self.num_rollouts:
+            raise ValueError(f"Stomp.num_reuse must be in [0, num_rollouts), got "
+                             f"{self.num_reuse} with num_rollouts={self.num_rollouts}")
+        super().validate()
+
+    def total_cost(self, traj: jax.Array, state_costs: jax.Array) -> jax.Array:
+        """Q of a full trajectory (T, dof) given its per-waypoint state costs (T,)."""
+        control = smoothness_per_waypoint(traj, jnp.asarray(self.derivative_weights))
+        return jnp.sum(state_costs) + self.smoothness_weight * jnp.sum(control)
+
+    def objective(self, ctx: PlanContext, q: jax.Array) -> jax.Array:
+        """Σ_t state cost + smoothness over all timesteps, for interior waypoints q (n, dof)."""
+        traj = with_endpoints(q, ctx.problem.start, ctx.problem.goal)
+        return self.total_cost(traj, ctx.state_cost(traj))
+
+    def init(self, ctx: PlanContext, q0: jax.Array) -> StompState:
+        """Initial state for interior waypoints q0 (n, dof)."""
+        n = q0.shape[0]
+        # R⁻¹ is needed once, for the column maxima of the smoothing matrix M and the
+        # marginal variances; it comes from n banded solves (O(n² bw)), never from a dense
+        # inverse.
+        rinv = ctx.metric.kinv
+        col_scale = 1.0 / (n * jnp.max(rinv, axis=0))
+        noise_norm = 1.0 / jnp.sqrt(jnp.max(jnp.diagonal(rinv)))
+        # Reuse slots start as copies of the seed with infinite cost: never preferred.
+        reuse_q = jnp.broadcast_to(q0, (self.num_reuse,) + q0.shape)
+        reuse_cost = jnp.full((self.num_reuse, n), jnp.inf, q0.dtype)
+        return StompState(
+            q0, jnp.asarray(self.noise_scale, q0.dtype), reuse_q, reuse_cost,
+            jnp.asarray(jnp.inf, q0.dtype), col_scale, noise_norm,
+        )
+
+    def step(self, ctx: PlanContext, state: StompState, key: jax.Array
+             ) -> tuple[StompState, jax.Array]:
+        """One STOMP iteration.
+
+        Args:
+          ctx: problem, metric (R = K) and the per-waypoint state cost (need not be
+            differentiable).
+          state: ``StompState``.
+          key: PRNG key for this iteration's noise.
+
+        Returns:
+          (new state, total cost of the new mean).
+        """
+        problem, metric = ctx.problem, ctx.metric
+        n, dof = state.q.shape
+        num_new = self.num_rollouts - self.num_reuse
+        z = sample_banded(metric.chol, key, (num_new,), num_cols=dof)  # (K', n, dof) ~ N(0, R⁻¹)
+        # The last rollout is noiseless: its cost is the cost of the mean, for free.
+        eps_new = (z * (state.scale * state.noise_norm)).at[-1].set(0.0)
+        roll_new = state.q + eps_new
+        trajs = jax.vmap(lambda q: with_endpoints(q, problem.start, problem.goal))(roll_new)
+        full_new = jax.vmap(ctx.state_cost)(trajs)  # (K', T), endpoints included
+        # S(k, t) per interior timestep. As in the STOMP paper (Kalakrishnan et al. 2011,
+        # Table 1) the probabilities use state costs only; the control cost ½θᵀRθ enters
+        # through the noise N(0, R⁻¹), the smoothing matrix M and the total cost Q(θ) that
+        # tracks progress.
+        cost_new = full_new[:, 1:-1]
+        # Q of the mean from the noiseless rollout's state costs (not a second evaluation).
+        mean_cost = self.total_cost(trajs[-1], full_new[-1])
+        rollouts = jnp.concatenate([state.reuse_q, roll_new], axis=0)  # (K, n, dof)
+        costs = jnp.concatenate([state.reuse_cost, cost_new], axis=0)  # (K, n)
+        eps = rollouts - state.q
+
+        finite = jnp.isfinite(costs)
+        big = jnp.where(finite, costs, -jnp.inf)
+        lo = jnp.min(jnp.where(finite, costs, jnp.inf), axis=0)
+        hi = jnp.max(big, axis=0)
+        spread = hi - lo
+        # Equal costs at a timestep (e.g. a boolean cost that is 0 everywhere) give equal
+        # probabilities instead of 0/0; unused reuse slots (infinite cost) get none.
+        norm = jnp.where(spread > 1e-12,
+                         (costs - lo) / jnp.where(spread > 1e-12, spread, 1.0), 0.0)
+        # exp(−h·norm) normalised over rollouts: norm ∈ [0, 1] is 0 at each timestep's best
+        # finite rollout, so the logits' maximum is already 0 and softmax's max-shift (one
+        # more reduction) would change nothing.
+        weights = jnp.where(finite, jnp.exp(-self.temperature * norm), 0.0)
+        prob = weights / jnp.sum(weights, axis=0)  # (K, n)
+        delta = jnp.sum(prob[:, :, None] * eps, axis=0)  # (n, dof)
+        update = cho_solve_banded(metric.chol, delta * state.col_scale[:, None])  # M δθ
+        q = smooth_limit_correction(
+            state.q + update, metric.kinv, problem.robot.lower, problem.robot.upper
+        )
+
+        # The num_reuse cheapest rollouts, ties to the lower index (as a stable argsort;
+        # NaN last), by lax.top_k rather than a full sort.
+        total = jnp.sum(costs, axis=1)
+        _, keep = jax.lax.top_k(-jnp.where(jnp.isnan(total), jnp.inf, total), self.num_reuse)
+        new = StompState(
+            q,
+            state.scale * self.noise_decay,
+            rollouts[keep],
+            costs[keep],
+            mean_cost,
+            state.col_scale,
+            state.noise_norm,
+        )
+        return new, mean_cost
 
 
 class StompState(NamedTuple):
@@ -82,115 +192,3 @@ class StompState(NamedTuple):
     cost: jax.Array
     col_scale: jax.Array
     noise_norm: jax.Array
-
-
-def _control_per_timestep(traj: jax.Array, weights: jax.Array) -> jax.Array:
-    """Smoothness cost split over the T waypoints of a full trajectory, (T,)."""
-    num_waypoints = traj.shape[0]
-    dt = 1.0 / (num_waypoints - 1)
-    total = jnp.zeros((num_waypoints,), traj.dtype)
-    for d in range(1, weights.shape[0] + 1):
-        coef = difference_coefficients(d)
-        diff = sum(coef[k] * traj[k : num_waypoints - d + k] for k in range(d + 1))
-        rows = 0.5 * weights[d - 1] * dt ** (1 - 2 * d) * jnp.sum(diff * diff, axis=-1)
-        lead = d // 2  # row i spans waypoints i … i + d; centre it on waypoint i + d // 2
-        total = total + jnp.pad(rows, (lead, d - lead))
-    return total
-
-
-def _total_cost(cfg, traj: jax.Array, state_costs: jax.Array) -> jax.Array:
-    """Q of a full trajectory (T, dof) given its per-waypoint state costs (T,)."""
-    control = _control_per_timestep(traj, jnp.asarray(cfg.derivative_weights))
-    return jnp.sum(state_costs) + cfg.smoothness_weight * jnp.sum(control)
-
-
-def stomp_total_cost(cfg, problem, metric, q, state_cost) -> jax.Array:
-    """Total cost of interior waypoints q: Σ_t state cost + smoothness over all timesteps."""
-    del metric
-    traj = with_endpoints(q, problem.start, problem.goal)
-    return _total_cost(cfg, traj, state_cost(traj))
-
-
-def stomp_init(cfg: Stomp, problem: Any, metric: Metric, q0: jax.Array, state_cost):
-    """Initial state for interior waypoints q0 (n, dof)."""
-    n = q0.shape[0]
-    # R⁻¹ is needed once, for the column maxima of the smoothing matrix M and the marginal
-    # variances; it comes from n banded solves (O(n² bw)), never from a dense inverse.
-    rinv = metric.kinv
-    col_scale = 1.0 / (n * jnp.max(rinv, axis=0))
-    noise_norm = 1.0 / jnp.sqrt(jnp.max(jnp.diagonal(rinv)))
-    # Reuse slots start as copies of the seed with infinite cost: never preferred.
-    reuse_q = jnp.broadcast_to(q0, (cfg.num_reuse,) + q0.shape)
-    reuse_cost = jnp.full((cfg.num_reuse, n), jnp.inf, q0.dtype)
-    return StompState(
-        q0, jnp.asarray(cfg.noise_scale, q0.dtype), reuse_q, reuse_cost,
-        jnp.asarray(jnp.inf, q0.dtype), col_scale, noise_norm,
-    )
-
-
-def stomp_step(cfg: Stomp, problem: Any, metric: Metric, state: StompState, key, state_cost):
-    """One STOMP iteration.
-
-    Args:
-      cfg: ``Stomp`` hyperparameters.
-      problem: ``Problem``.
-      metric: factored R (= K).
-      state: ``StompState``.
-      key: PRNG key for this iteration's noise.
-      state_cost: static ``f(traj (T, dof)) -> (T,)`` per-waypoint state cost (need not
-        be differentiable).
-
-    Returns:
-      (new state, total cost of the new mean).
-    """
-    n, dof = state.q.shape
-    num_new = cfg.num_rollouts - cfg.num_reuse
-    z = sample_banded(metric.chol, key, (num_new,), num_cols=dof)  # (K', n, dof) ~ N(0, R⁻¹)
-    # The last rollout is noiseless: its cost is the cost of the mean, for free.
-    eps_new = (z * (state.scale * state.noise_norm)).at[-1].set(0.0)
-    roll_new = state.q + eps_new
-    trajs = jax.vmap(lambda q: with_endpoints(q, problem.start, problem.goal))(roll_new)
-    full_new = jax.vmap(state_cost)(trajs)  # (K', T), endpoints included
-    # S(k, t) per interior timestep. As in the STOMP paper (Kalakrishnan et al. 2011,
-    # Table 1) the probabilities use state costs only; the control cost ½θᵀRθ enters through
-    # the noise N(0, R⁻¹), the smoothing matrix M and the total cost Q(θ) that tracks progress.
-    cost_new = full_new[:, 1:-1]
-    # Q of the mean from the noiseless rollout's state costs (not a second evaluation).
-    mean_cost = _total_cost(cfg, trajs[-1], full_new[-1])
-    rollouts = jnp.concatenate([state.reuse_q, roll_new], axis=0)  # (K, n, dof)
-    costs = jnp.concatenate([state.reuse_cost, cost_new], axis=0)  # (K, n)
-    eps = rollouts - state.q
-
-    finite = jnp.isfinite(costs)
-    big = jnp.where(finite, costs, -jnp.inf)
-    lo = jnp.min(jnp.where(finite, costs, jnp.inf), axis=0)
-    hi = jnp.max(big, axis=0)
-    spread = hi - lo
-    # Equal costs at a timestep (e.g. a boolean cost that is 0 everywhere) give equal
-    # probabilities instead of 0/0; unused reuse slots (infinite cost) get none.
-    norm = jnp.where(spread > 1e-12, (costs - lo) / jnp.where(spread > 1e-12, spread, 1.0), 0.0)
-    # exp(−h·norm) normalised over rollouts: norm ∈ [0, 1] is 0 at each timestep's best
-    # finite rollout, so the logits' maximum is already 0 and softmax's max-shift (one more
-    # reduction) would change nothing.
-    weights = jnp.where(finite, jnp.exp(-cfg.temperature * norm), 0.0)
-    prob = weights / jnp.sum(weights, axis=0)  # (K, n)
-    delta = jnp.sum(prob[:, :, None] * eps, axis=0)  # (n, dof)
-    update = cho_solve_banded(metric.chol, delta * state.col_scale[:, None])  # M δθ
-    q = smooth_limit_correction(
-        state.q + update, metric.kinv, problem.robot.lower, problem.robot.upper
-    )
-
-    # The num_reuse cheapest rollouts, ties to the lower index (as a stable argsort; NaN
-    # last); lax.top_k instead of a full sort: ~2x cheaper on the CPU.
-    total = jnp.sum(costs, axis=1)
-    _, keep = jax.lax.top_k(-jnp.where(jnp.isnan(total), jnp.inf, total), cfg.num_reuse)
-    new = StompState(
-        q,
-        state.scale * cfg.noise_decay,
-        rollouts[keep],
-        costs[keep],
-        mean_cost,
-        state.col_scale,
-        state.noise_norm,
-    )
-    return new, mean_cost

@@ -1,1 +1,23 @@
-from chomp_jax.solver.solve import fine_check, jit_solve, make_seeds, solve, validate_inputs
+"""The solve: seeds, the planner-agnostic loop, the fine check, statuses and validation."""
+
+from chomp_jax.solver.check import Check, fine_check
+from chomp_jax.solver.result import Result
+from chomp_jax.solver.seeds import make_seeds
+from chomp_jax.solver.solve import LoopState, jit_solve, solve
+from chomp_jax.solver.status import STATUS_NAMES, Status, status_message, status_name
+from chomp_jax.solver.validate import validate_inputs
+
+__all__ = [
+    "STATUS_NAMES",
+    "Check",
+    "LoopState",
+    "Result",
+    "Status",
+    "fine_check",
+    "jit_solve",
+    "make_seeds",
+    "solve",
+    "status_message",
+    "status_name",
+    "validate_inputs",
+]

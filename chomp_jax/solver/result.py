@@ -1,4 +1,4 @@
-"""Result of a solve and its status codes."""
+"""The result of a solve."""
 
 from __future__ import annotations
 
@@ -7,43 +7,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-SUCCESS = 0
-MAX_ITERATIONS = 1
-IN_COLLISION = 2
-NONFINITE = 3
-INFEASIBLE_ENDPOINTS = 4
-JOINT_LIMITS = 5
-CHECK_TOO_COARSE = 6
-
-STATUS_NAMES = (
-    "success",
-    "max_iterations",
-    "in_collision",
-    "nonfinite",
-    "infeasible_endpoints",
-    "joint_limits",
-    "check_too_coarse",
-)
-
-STATUS_MESSAGES = (
-    "collision-free within joint limits at the check resolution",
-    "iteration budget used up while the trajectory was still in collision",
-    "optimizer converged (stalled) with the trajectory still in collision",
-    "a non-finite value appeared during optimization",
-    "start or goal configuration is itself in collision",
-    "the trajectory leaves the joint limits",
-    "collision-free at the checked points, but the check was coarser than the resolution",
-)
-
-
-def status_name(code: int) -> str:
-    """Short name of a status code (e.g. ``"success"``)."""
-    return STATUS_NAMES[int(code)]
-
-
-def status_message(code: int) -> str:
-    """Readable message of a status code."""
-    return STATUS_MESSAGES[int(code)]
+from chomp_jax.solver.status import status_name
 
 
 class Result(NamedTuple):
@@ -52,9 +16,9 @@ class Result(NamedTuple):
     Attributes:
       trajectory: (T, dof) best trajectory, endpoints included.
       success: () bool, True only if the fine-resolution check passed.
-      status: () int32 status code (see ``STATUS_NAMES``).
+      status: () int32 ``Status`` code.
       iterations: () int32 iterations the returned seed ran.
-      cost: () final total cost of the returned trajectory.
+      cost: () final total cost of the returned trajectory (the planner's objective).
       cost_history: (num_iterations,) cost of the returned seed per iteration (the last
         value repeats after it stopped).
       min_distance: () smallest signed distance (world or self) along the checked path.

@@ -1,0 +1,59 @@
+"""Initial trajectories of a solve: the straight line, via-point seeds, smooth perturbations."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from chomp_jax.linalg import sample_banded
+from chomp_jax.trajectory import straight_line, via_point_seed
+
+
+def make_seeds(problem: Any, metric, key, num_seeds: int, num_waypoints: int, seed_noise,
+               include_line: bool = True):
+    """Initial trajectories: the straight line, via-point seeds and smooth perturbations.
+
+    Seed 0 is the straight line. Odd seeds pass through a random configuration drawn
+    uniformly within the joint limits (the line's midpoint ± ``2 seed_noise`` for unlimited
+    joints), blended toward the midpoint with a random fraction in [0.25, 1]; even seeds add
+    N(0, K⁻¹) noise, normalised to a largest marginal deviation of ``seed_noise``.
+
+    Args:
+      problem: ``Problem``.
+      metric: ``Metric`` of the problem.
+      key: PRNG key.
+      num_seeds: static S.
+      num_waypoints: static T.
+      seed_noise: traced scale (rad or world units).
+      include_line: static; seed 0 is the straight line (else a via-point seed).
+
+    Returns:
+      (S, T, dof) trajectories, endpoints exactly equal to start and goal.
+    """
+    start, goal = problem.start, problem.goal
+    lo, hi = problem.robot.lower, problem.robot.upper
+    dof = start.shape[0]
+    line = straight_line(start, goal, num_waypoints)
+    mid = 0.5 * (start + goal)
+    k_via, k_mix, k_noise = jax.random.split(key, 3)
+    u = jax.random.uniform(k_via, (num_seeds, dof), line.dtype)
+    finite = jnp.isfinite(lo) & jnp.isfinite(hi)
+    span = jnp.where(finite, hi - lo, 0.0)
+    box = jnp.where(finite, lo + u * span, mid + (4 * u - 2) * seed_noise)
+    mix = jax.random.uniform(k_mix, (num_seeds, 1), line.dtype, 0.25, 1.0)
+    via = mid + mix * (box - mid)
+    via_seeds = jax.vmap(lambda v: via_point_seed(start, goal, v, num_waypoints))(via)
+    eps = sample_banded(metric.chol, k_noise, (num_seeds,), num_cols=dof)
+    # Normalise by the largest marginal std of N(0, K⁻¹), sqrt(max_t (K⁻¹)_tt).
+    eps = eps * (seed_noise / jnp.sqrt(jnp.max(jnp.diagonal(metric.kinv))))
+    pad = jnp.zeros((num_seeds, 1, dof), line.dtype)
+    noise_seeds = line + jnp.concatenate([pad, eps, pad], axis=1)
+    idx = jnp.arange(num_seeds)[:, None, None]
+    seeds = jnp.where(idx % 2 == 1, via_seeds, noise_seeds)
+    if include_line:
+        seeds = jnp.where(idx == 0, line, seeds)
+    else:
+        seeds = jnp.where(idx == 0, via_seeds, seeds)
+    return jnp.clip(seeds, lo, hi)
