@@ -4,10 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+
+
+def grid_combinations(values: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
+    """The Cartesian product of ``{name: values}`` as dicts, first name slowest."""
+    names = list(values)
+    return [dict(zip(names, c, strict=True))
+            for c in itertools.product(*(list(values[n]) for n in names))]
 
 
 def hyper_grid(planner: Any, **values) -> tuple[Any, Any, list[dict[str, float]]]:
@@ -36,8 +44,7 @@ def hyper_grid(planner: Any, **values) -> tuple[Any, Any, list[dict[str, float]]
             raise ValueError(f"{type(planner).__name__}.{name} is static (it changes shapes or "
                              "control flow): sweep it with separate calls, not a vmap")
     names = list(values)
-    combos = [dict(zip(names, c, strict=True))
-              for c in itertools.product(*(list(values[n]) for n in names))]
+    combos = grid_combinations(values)
     batched = dataclasses.replace(
         planner, **{n: jnp.asarray([c[n] for c in combos]) for n in names})
     axes = jax.tree_util.tree_map(lambda _: None, planner)

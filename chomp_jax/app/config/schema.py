@@ -12,13 +12,13 @@ table each: ``chomp_jax.problems.builtin.FACTORIES`` (plus ``mbm``),
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field
 from typing import Any, Literal
 
 from chomp_jax.collision import BACKENDS, DEFAULT_BACKEND
 from chomp_jax.planners import PLANNERS
+from chomp_jax.planners.grid import grid_combinations
 from chomp_jax.problems.builtin import FACTORIES
 
 PROBLEM_KINDS: tuple[str, ...] = (*FACTORIES, "mbm")
@@ -135,10 +135,7 @@ class SweepConfig:
         if isinstance(self.grid, Mapping):
             if not self.grid:
                 return (), []
-            keys = tuple(self.grid)
-            combos = [dict(zip(keys, vals, strict=True))
-                      for vals in itertools.product(*self.grid.values())]
-            return keys, combos
+            return tuple(self.grid), grid_combinations(self.grid)
         keys: list[str] = []
         for combo in self.grid:
             keys.extend(k for k in combo if k not in keys)
@@ -191,8 +188,8 @@ class Config:
     x64: bool = _field(False, "Solve in float64 (`jax_enable_x64` for the run only).")
     warmup: bool = _field(
         True,
-        "Run the first compiled call once, untimed, before timing (its one-off overhead is "
-        "~20 ms on a CPU); turn off when one call is long.",
+        "Run the first compiled call once, untimed, before timing (the first call of an "
+        "executable carries a one-off overhead); turn off when one call is long.",
     )
     solve_options: dict[str, Any] = _field(
         {},
