@@ -1,25 +1,25 @@
 """XLA:CPU compiler settings that the library's workloads need.
 
-Two XLA:CPU options matter here, both measured on the 2-core development CPU (jaxlib 0.10.2):
+Two XLA:CPU options matter here (figures: ``benchmarks/README.md``, item 1 of "What changed
+in the hot path", the table "Panda solve under XLA:CPU settings", and "Design figures quoted
+from the code"):
 
 * ``xla_cpu_experimental_ynn_fusion_type`` (jaxlib >= 0.9): XLA:CPU hands reductions and
   elementwise fusions to YNNPACK. For our shapes (tiny trailing axes: 2-D/3-D coordinates,
-  a handful of obstacles, 7 joints, batched by ``vmap``) those calls cost more than the work;
-  turning them off (the empty list) made a CHOMP step of the 2-D point robot at batch 1,024
-  3.1x faster, STOMP 2.0x, the default Panda solve 1.6x (median over 30 MotionBenchMaker
-  problems; ``benchmarks/run.py``, ``benchmarks/README.md``). It is not free everywhere: a
-  large float32 reduction (``sum(exp(x), axis=1)`` of 4,096 x 256) ran 2x slower without
-  YNNPACK; a 2048² matmul is unchanged. ``install()`` sets it process-wide at
-  ``import chomp_jax``.
+  a handful of obstacles, 7 joints, batched by ``vmap``) the cost of those calls exceeds the
+  work they do, so the CHOMP and STOMP steps and the Panda solve run faster with the empty
+  list (no YNNPACK fusions). It is not free everywhere: a large float32 reduction runs slower
+  without YNNPACK (a large matmul is unchanged). ``install()`` sets it process-wide at
+  ``import chomp_jax``, before JAX creates its CPU backend.
 * ``xla_cpu_use_fusion_emitters``: since jaxlib 0.7.1 the new fusion emitters compile the long
-  chains of tiny ops of ``mjx.kinematics`` into code ~100-4,000x slower (jitted forward pass
-  without gradient; Panda kinematics of one configuration 42 ms -> 0.55 ms with the legacy
-  emitters). The legacy emitters are ~1.5-2x slower for everything else we run (the pure-JAX
-  chain kinematics, the point robots, the default Panda solve), so this option is only
-  applied where MJX kinematics runs: ``install_mjx()`` sets it process-wide when
-  ``load_robot(..., kinematics="mjx")`` is called before JAX has started (and warns if it is
-  too late), and ``cpu_jit(..., mjx=True)`` passes it per compilation (``jit_solve`` and the
-  CLI do this when the robot uses MJX kinematics or the ``"mjx"`` collision backend).
+  chains of tiny ops of ``mjx.kinematics`` into code that runs orders of magnitude slower than
+  with the legacy emitters; for everything else we run (the pure-JAX chain kinematics, the
+  point robots, the default Panda solve) the legacy emitters are the slower ones. So this
+  option is only applied per compilation, where MJX kinematics runs: ``cpu_jit(...,
+  mjx=True)`` / ``compiler_options(mjx=True)`` pass it (``jit_solve`` and the CLI do this
+  when the robot uses MJX kinematics or the ``"mjx"`` collision backend). Loading a robot
+  changes no process-wide setting; ``install_mjx()`` is an explicit opt-in that a user may
+  call before JAX starts, to give plain ``jax.jit`` code the legacy emitters too.
 
 XLA reads ``XLA_FLAGS`` once, when the first backend is created; so process-wide flags are
 appended only while no backend exists, never override a value the user put in ``XLA_FLAGS``,
@@ -116,6 +116,12 @@ def install(warn: bool = False) -> bool:
 
 def install_mjx(warn: bool = False) -> bool:
     """Append the legacy-emitter flag (fast MJX kinematics) to ``XLA_FLAGS`` if possible.
+
+    An explicit, process-wide opt-in: the library never calls it (``load_robot`` does not;
+    its own entry points compile MJX code with ``cpu_jit(..., mjx=True)``). Call it before
+    JAX starts (before the first computation or ``jax.devices()``) so that plain
+    ``jax.jit`` code running MJX kinematics gets the legacy emitters; every other jitted
+    function of the process gets them too, and most of those run slower with them.
 
     Args:
       warn: emit a ``UserWarning`` if it comes too late (backend already initialised).

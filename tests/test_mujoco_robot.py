@@ -1,15 +1,18 @@
 """Robots loaded from URDF + SRDF through MuJoCo; kinematics by MJX vs MuJoCo C."""
 
 import os
+import warnings
 
-import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
 from conftest import SHARED_MBM
 
-from chomp_jax.robots.mujoco_robot import load_robot, robot_model_of
+from chomp_jax import _xla
+from chomp_jax.robots.chain import ChainKinematics, with_chain_kinematics
+from chomp_jax.robots.mujoco_robot import MjxKinematics, load_robot, robot_model_of
+from chomp_jax.robots.point import point_robot
 
 PANDA = os.path.join(SHARED_MBM, "panda")
 needs_data = pytest.mark.skipif(not os.path.isdir(PANDA), reason="MotionBenchMaker data missing")
@@ -64,7 +67,8 @@ def test_panda_fk_matches_mujoco_c(panda):
     robot, model = panda
     rng = np.random.default_rng(0)
     qs = rng.uniform(robot.lower, robot.upper, size=(8, robot.dof))
-    got = np.asarray(jax.jit(robot.sphere_centers)(jnp.asarray(qs)))  # (8, S, 3), vmapped
+    fk = _xla.cpu_jit(robot.sphere_centers, mjx=True)  # MJX kinematics: legacy emitters
+    got = np.asarray(fk(jnp.asarray(qs)))  # (8, S, 3), vmapped
     for q, g in zip(qs, got, strict=True):
         np.testing.assert_allclose(g, _mj_geom_xpos(model, q), atol=1e-9, rtol=0)
 
@@ -156,10 +160,13 @@ def test_synthetic_robot_loads(toy_folder):
 @pytest.mark.parametrize("kinematics", ["mjx", "chain"])
 def test_synthetic_robot_fk(toy_folder, kinematics):
     robot, model = load_robot(toy_folder, kinematics=kinematics)
+    assert isinstance(robot.params, {"mjx": MjxKinematics, "chain": ChainKinematics}[kinematics])
+    assert robot_model_of(robot) is model
     rng = np.random.default_rng(2)
     qs = rng.uniform([-1.5, -6.0, 0.0], [1.25, 6.0, 0.2], size=(4, 3))
     qs = np.concatenate([qs, [[0.0, 0.0, 0.0], [0.0, 0.0, 0.1]]])
-    got = np.asarray(jax.jit(robot.sphere_centers)(jnp.asarray(qs)))
+    fk = _xla.cpu_jit(robot.sphere_centers, mjx=kinematics == "mjx")
+    got = np.asarray(fk(jnp.asarray(qs)))
     for q, g in zip(qs, got, strict=True):
         np.testing.assert_allclose(g, _mj_geom_xpos(model, q), atol=1e-9, rtol=0)
     # hand-computed: q = 0 -> tool sphere at base + (0.2+0.05+0.1, 0, 0.1+0.2+0.03)
@@ -167,6 +174,36 @@ def test_synthetic_robot_fk(toy_folder, kinematics):
     np.testing.assert_allclose(c0[-1], [0.35, 0.0, 0.33], atol=1e-12)
     # prismatic joint moves the tool along x
     np.testing.assert_allclose(c1[-1] - c0[-1], [0.1, 0.0, 0.0], atol=1e-12)
+
+
+def test_load_robot_leaves_xla_flags_alone(toy_folder, monkeypatch):
+    """``load_robot(kinematics="mjx")`` changes no process-wide state.
+
+    Even where ``XLA_FLAGS`` could still take effect (backend not yet created, simulated),
+    loading leaves it as it was and warns about nothing: the legacy emitters MJX wants are
+    passed per compilation (``cpu_jit(..., mjx=True)``) or opted into with ``install_mjx``.
+    """
+    monkeypatch.setattr(_xla, "_backends_initialized", lambda: False)
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_enable_fast_math=false")
+    monkeypatch.delenv(_xla.OPT_OUT_ENV, raising=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        robot, _ = load_robot(toy_folder, kinematics="mjx")
+    assert isinstance(robot.params, MjxKinematics)
+    assert os.environ["XLA_FLAGS"] == "--xla_cpu_enable_fast_math=false"
+
+
+def test_load_robot_rejects_unknown_kinematics(toy_folder):
+    with pytest.raises(ValueError, match="kinematics must be 'chain' or 'mjx'"):
+        load_robot(toy_folder, kinematics="pinocchio")
+
+
+def test_robot_model_of_needs_a_mujoco_robot():
+    robot = point_robot()
+    with pytest.raises(TypeError, match="not loaded by load_robot"):
+        robot_model_of(robot)
+    with pytest.raises(TypeError, match="not loaded by load_robot"):
+        with_chain_kinematics(robot)
 
 
 def test_missing_urdf_raises(tmp_path):

@@ -3,7 +3,6 @@
 import os
 import subprocess
 import sys
-import warnings
 
 import jax
 import numpy as np
@@ -21,12 +20,16 @@ import os, time, jax, numpy as np
 import chomp_jax
 from chomp_jax import _xla
 from chomp_jax.robots.mujoco_robot import load_robot
+flags = lambda: os.environ.get("XLA_FLAGS", "")
 if not os.environ.get(_xla.OPT_OUT_ENV):
-    assert _xla.YNN_FLAG in os.environ.get("XLA_FLAGS", ""), "import chomp_jax sets YNN off"
-    assert _xla.FLAG not in os.environ.get("XLA_FLAGS", ""), "emitters only for MJX"
+    assert _xla.YNN_FLAG in flags(), "import chomp_jax sets YNN off"
+    assert _xla.FLAG not in flags(), "emitters only for MJX"
+if {opt_in}:
+    assert _xla.install_mjx(), "the explicit opt-in works before JAX starts"
+    assert _xla.FLAG in flags()
 robot, _ = load_robot({panda!r}, kinematics='mjx')
-if not os.environ.get(_xla.OPT_OUT_ENV):
-    assert _xla.FLAG in os.environ.get("XLA_FLAGS", ""), "load_robot(mjx) sets the flag"
+if not {opt_in}:
+    assert _xla.FLAG not in flags(), "load_robot changes no process-wide flag"
 fk = (_xla.cpu_jit(robot.sphere_centers, mjx=True) if {use_cpu_jit}
       else jax.jit(robot.sphere_centers))
 q = np.zeros(robot.dof) + 0.1
@@ -42,22 +45,24 @@ print(best)
 
 @needs_data
 @pytest.mark.parametrize(
-    "use_cpu_jit, opt_out",
-    [(False, False), (True, True)],
-    ids=["plain-jit-after-import", "cpu_jit-without-XLA_FLAGS"],
+    "use_cpu_jit, opt_in, opt_out",
+    [(False, True, False), (True, False, False), (True, False, True)],
+    ids=["install_mjx-then-plain-jit", "cpu_jit-after-load_robot", "cpu_jit-without-XLA_FLAGS"],
 )
-def test_mjx_kinematics_fast(use_cpu_jit, opt_out):
+def test_mjx_kinematics_fast(use_cpu_jit, opt_in, opt_out):
     """Jitted Panda kinematics, best of 7 after compile, < 10 ms (guards a ~100-1,000x loss).
 
-    Run in a fresh interpreter so that XLA_FLAGS is read anew: either a user's plain
-    ``jax.jit`` relies on ``import chomp_jax`` having set XLA_FLAGS, or the flag is switched
-    off (``CHOMP_JAX_NO_XLA_FIX=1``) and ``cpu_jit`` alone must apply the option.
+    Run in a fresh interpreter so that XLA_FLAGS is read anew: either a user opts in with
+    ``install_mjx()`` before JAX starts and compiles with a plain ``jax.jit``, or the
+    library's ``cpu_jit(..., mjx=True)`` applies the option per compilation — after a
+    ``load_robot(kinematics="mjx")`` that left ``XLA_FLAGS`` alone, and with the flags
+    switched off altogether (``CHOMP_JAX_NO_XLA_FIX=1``).
     """
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", _xla.OPT_OUT_ENV)}
     env["JAX_PLATFORMS"] = "cpu"
     if opt_out:
         env[_xla.OPT_OUT_ENV] = "1"
-    code = _SCRIPT.format(panda=PANDA, use_cpu_jit=use_cpu_jit)
+    code = _SCRIPT.format(panda=PANDA, use_cpu_jit=use_cpu_jit, opt_in=opt_in)
     out = subprocess.run(
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
     )
@@ -91,9 +96,7 @@ def test_uses_mjx_panda():
 
     for kin, expect in (("chain", False), ("mjx", True)):
         p = P()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # too late for XLA_FLAGS: expected
-            p.robot = load_robot(PANDA, kinematics=kin)[0]
+        p.robot = load_robot(PANDA, kinematics=kin)[0]
         assert _xla.uses_mjx(p) is expect
 
 

@@ -20,18 +20,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from chomp_jax.collision.mujoco_geoms import MJ_GEOM_TYPES
 from chomp_jax.geometry.build import KINDS
 from chomp_jax.geometry.world import World
 from chomp_jax.robots.base import Robot
-from chomp_jax.robots.mujoco_robot import RobotModel, robot_model_of
-
-_TYPE = {
-    "spheres": mujoco.mjtGeom.mjGEOM_SPHERE,
-    "boxes": mujoco.mjtGeom.mjGEOM_BOX,
-    "cylinders": mujoco.mjtGeom.mjGEOM_CYLINDER,
-    "capsules": mujoco.mjtGeom.mjGEOM_CAPSULE,
-    "planes": mujoco.mjtGeom.mjGEOM_PLANE,
-}
+from chomp_jax.robots.robot_model import RobotModel, robot_model_of
 
 
 def _rot_to_quat(rot: np.ndarray) -> np.ndarray:
@@ -62,7 +55,7 @@ def world_geoms(world: World) -> list[dict[str, Any]]:
         group = getattr(world, kind)
         mask = np.asarray(group.mask, dtype=bool)
         for i in np.flatnonzero(mask):
-            g = {"name": f"{kind}_{i}", "type": _TYPE[kind]}
+            g = {"name": f"{kind}_{i}", "type": MJ_GEOM_TYPES[kind]}
             if kind == "spheres":
                 g.update(size=[float(group.radius[i]), 0, 0], pos=group.center[i],
                          quat=[1, 0, 0, 0])

@@ -37,6 +37,7 @@ __all__ = [
     "empty_world",
     "make_world",
     "pad_world",
+    "pad_worlds",
     "quat_to_rot",
     "stack_worlds",
     "world_counts",
@@ -385,6 +386,27 @@ def pad_world(world: World, counts: WorldCounts | Mapping[str, int] | Sequence[i
     return World(**{k: _pad_group(getattr(world, k), getattr(target, k), k) for k in KINDS})
 
 
+def pad_worlds(worlds: Sequence[World]) -> list[World]:
+    """Pad worlds to their common maximum count of each obstacle kind.
+
+    Padded worlds have one shape, so they share one compiled function without being stacked
+    (``stack_worlds`` stacks them).
+
+    Args:
+      worlds: unbatched worlds (may be empty).
+
+    Returns:
+      The worlds, each padded with ``pad_world`` to the per-kind maximum over all of them.
+
+    """
+    worlds = list(worlds)
+    if not worlds:
+        return []
+    counts = [world_counts(w) for w in worlds]
+    target = WorldCounts(*(max(c[i] for c in counts) for i in range(len(KINDS))))
+    return [pad_world(w, target) for w in worlds]
+
+
 def stack_worlds(worlds: Sequence[World]) -> World:
     """Pad worlds to their common maximum counts and stack them along a new leading axis.
 
@@ -399,7 +421,4 @@ def stack_worlds(worlds: Sequence[World]) -> World:
     worlds = list(worlds)
     if not worlds:
         raise ValueError("stack_worlds needs at least one world")
-    counts = [world_counts(w) for w in worlds]
-    target = WorldCounts(*(max(c[i] for c in counts) for i in range(len(KINDS))))
-    padded = [pad_world(w, target) for w in worlds]
-    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *padded)
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *pad_worlds(worlds))

@@ -44,6 +44,18 @@ def _local_points(centers: jax.Array, center: jax.Array, rot: jax.Array) -> jax.
     return jnp.einsum("...si,nij->...snj", centers, rot) - jnp.einsum("ni,nij->nj", center, rot)
 
 
+def _posed_local_points(group, centers: jax.Array, dtype) -> jax.Array:
+    """Points (..., S, 3) in the frame of every obstacle of a posed group -> (..., S, N, 3).
+
+    The group (boxes, cylinders or capsules) has ``center`` (N, 3), ``rot`` (N, 3, 3) and
+    ``mask`` (N,); padding entries are posed at the origin with the identity rotation.
+    """
+    rot = group.rot.astype(dtype)
+    rot = jnp.where(group.mask[:, None, None], rot, _eye_like(rot))
+    c = _sanitize(group.mask, group.center.astype(dtype), 0.0)
+    return _local_points(centers, c, rot)
+
+
 def _finish(mask: jax.Array, sdf: jax.Array, radii: jax.Array) -> jax.Array:
     """Surface distance sdf - radius for real obstacles, FAR for padding."""
     return jnp.where(mask, sdf - radii[:, None], jnp.asarray(FAR, sdf.dtype))
@@ -85,31 +97,25 @@ def obstacle_distances(world: World, centers: jax.Array, radii: jax.Array) -> ja
 
     b = world.boxes
     if b.mask.shape[0]:
-        rot = b.rot.astype(dtype)
-        rot = jnp.where(b.mask[:, None, None], rot, _eye_like(rot))
-        c = _sanitize(b.mask, b.center.astype(dtype), 0.0)
+        local = _posed_local_points(b, centers, dtype)
         half = _sanitize(b.mask, b.half.astype(dtype), 1.0)
-        sdf = box_sdf_local(_local_points(centers, c, rot), half)
+        sdf = box_sdf_local(local, half)
         parts.append(_finish(b.mask, sdf, radii))
 
     cy = world.cylinders
     if cy.mask.shape[0]:
-        rot = cy.rot.astype(dtype)
-        rot = jnp.where(cy.mask[:, None, None], rot, _eye_like(rot))
-        c = _sanitize(cy.mask, cy.center.astype(dtype), 0.0)
+        local = _posed_local_points(cy, centers, dtype)
         r = _sanitize(cy.mask, cy.radius.astype(dtype), 1.0)
         hh = _sanitize(cy.mask, cy.half_height.astype(dtype), 1.0)
-        sdf = cylinder_sdf_local(_local_points(centers, c, rot), r, hh)
+        sdf = cylinder_sdf_local(local, r, hh)
         parts.append(_finish(cy.mask, sdf, radii))
 
     ca = world.capsules
     if ca.mask.shape[0]:
-        rot = ca.rot.astype(dtype)
-        rot = jnp.where(ca.mask[:, None, None], rot, _eye_like(rot))
-        c = _sanitize(ca.mask, ca.center.astype(dtype), 0.0)
+        local = _posed_local_points(ca, centers, dtype)
         r = _sanitize(ca.mask, ca.radius.astype(dtype), 1.0)
         hl = _sanitize(ca.mask, ca.half_length.astype(dtype), 1.0)
-        sdf = capsule_sdf_local(_local_points(centers, c, rot), r, hl)
+        sdf = capsule_sdf_local(local, r, hl)
         parts.append(_finish(ca.mask, sdf, radii))
 
     pl = world.planes

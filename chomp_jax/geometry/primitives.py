@@ -66,9 +66,10 @@ def box_sdf_local(p: jax.Array, half: jax.Array) -> jax.Array:
     """
     q = jnp.abs(p) - half
     outside = safe_norm(jnp.maximum(q, 0.0), axis=-1)
-    # Pairwise maxima instead of jnp.max(q, axis=-1): the reduction's tie-aware gradient
-    # rule made the reverse pass of this function alone ~2x slower (CPU, 60k points x 12
-    # boxes); inside the whole world_distance the difference was within noise.
+    # Pairwise maxima instead of jnp.max(q, axis=-1): the reduction's gradient rule splits
+    # the cotangent among tied maxima (compare, count, divide), pairwise maxima pass it to
+    # one argument; the reverse pass of this function is cheaper that way (benchmarks/README.md,
+    # "Design figures quoted from the code").
     qmax = jnp.maximum(jnp.maximum(q[..., 0], q[..., 1]), q[..., 2])
     return outside + jnp.minimum(qmax, 0.0)
 

@@ -166,9 +166,10 @@ def _substitute(b2: jax.Array, inv_diag: jax.Array, coefs: tuple, reverse: bool)
     Rows are visited in order (forward) or in reverse (backward); ``coefs[p]`` (n,) multiplies
     the p-th oldest of the bw previously solved rows (zeros before the first). The carry is
     a tuple of those bw rows, each (k,) — not a (bw, k) window that is concatenated and
-    contracted with ``@``: under ``jax.vmap`` each stays a contiguous (batch, k) array, and
-    the window's tiny contraction became a batched ``dot_general`` that XLA:CPU ran ~3x
-    slower.
+    contracted with ``@``: under ``jax.vmap`` each stays a contiguous (batch, k) array and the
+    update is elementwise, whereas the window's tiny contraction becomes a batched
+    ``dot_general`` over strided slices, which XLA:CPU runs slowly (item 3 of "What changed
+    in the hot path", ``benchmarks/README.md``).
     """
     k = b2.shape[1]
 
@@ -303,7 +304,7 @@ def sample_banded(
     for s in shape + tail:
         m *= s
     # Drawn as one (n, m) block (not (n,) + shape + tail): XLA:CPU generates random numbers
-    # ~3x slower into a trailing axis of size 2-3 (joints).
+    # into a trailing axis of size 2-3 (joints) much more slowly than into a long one.
     z = standard_normal(key, (n, m), lb.dtype)
     eps = solve_upper_banded(lb, z).reshape((n,) + shape + tail)
     # Move the n axis from the front to its documented place.

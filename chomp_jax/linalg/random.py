@@ -1,22 +1,21 @@
-"""Standard-normal draws for the exploration noise, 2x cheaper than ``jax.random.normal``.
+"""Standard-normal draws for the exploration noise, half the hashing of ``jax.random.normal``.
 
 ``jax.random.normal`` (threefry keys, ``jax_threefry_partitionable`` on, JAX's default) hashes
 one counter pair per output word and XORs the hash's two 32-bit outputs into one, so every
-normal costs a whole Threefry-2x32 evaluation; with a trailing axis of size 2 or 3 (joints)
-XLA:CPU also runs it ~3x slower than the same count drawn flat. Here Threefry-2x32 (20
-rounds, Salmon et al. 2011, the function of ``jax.extend.random.threefry_2x32``, bit for bit)
-is applied to a flat counter array and both output words are kept (as JAX's
-non-partitionable mode does): half the hashing per normal. The rounds are written out here
-rather than called through JAX's primitive because JAX lowers that primitive on the CPU as a
-rolled ``fori_loop`` of five 4-round groups (to save compile time), and XLA:CPU then copies
-the loop carry in every trip and cannot fuse the hash with what consumes it; unrolled, the
-hash is ~100 integer operations that fuse with the conversion to normals. The words become
-normals exactly as ``jax.random.normal`` does it (23 random mantissa bits → a uniform on
-(−1, 1) → √2 erf⁻¹). On the 2-core development CPU at batch 1,024, 1,488 normals per
-trajectory (``benchmarks/run.py``, probes of the committed run): 29.9 µs
-``jax.random.normal(key, (62, 12, 2))``, 8.1 µs ``jax.random.normal`` drawn flat, 5.45 µs with
-JAX's threefry primitive on a flat counter, 3.88 µs here; the hash alone (measured on its own)
-4.3 µs through the primitive, 1.55 µs unrolled.
+normal costs a whole Threefry-2x32 evaluation; and XLA:CPU generates random numbers into a
+trailing axis of size 2 or 3 (joints) more slowly than the same count drawn flat. Here
+Threefry-2x32 (20 rounds, Salmon et al. 2011, the function of
+``jax.extend.random.threefry_2x32``, bit for bit) is applied to a flat counter array and both
+output words are kept (as JAX's non-partitionable mode does): half the hashing per normal.
+
+The rounds are written out in ``jnp`` rather than called through JAX's ``threefry2x32``
+primitive: JAX lowers that primitive on the CPU as a rolled ``fori_loop`` of five 4-round
+groups (to save compile time), and XLA:CPU then copies the loop carry on every trip and
+cannot fuse the hash with its consumer; written out, the hash is ~100 integer operations that
+fuse with the conversion to normals. The words become normals exactly as
+``jax.random.normal`` does it (23 random mantissa bits → a uniform on (−1, 1) → √2 erf⁻¹).
+Timings of these choices: ``benchmarks/README.md`` (table "Where the time goes", items 4 and 8
+of "What changed in the hot path", and "Design figures quoted from the code").
 
 Keys of other implementations (``rbg``, ``unsafe_rbg``) fall back to ``jax.random.normal``.
 """
@@ -31,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-__all__ = ["standard_normal", "threefry_2x32_words"]
+__all__ = ["normals_from_words", "standard_normal", "threefry_2x32_words"]
 
 
 def _threefry_data(key: jax.Array) -> jax.Array | None:
@@ -102,9 +101,23 @@ def _uniform_open(bits: jax.Array, dtype) -> jax.Array:
     return jnp.maximum(lo, 2.0 * f - 1.0)
 
 
-def _normals_from_words(bits: jax.Array, dtype) -> jax.Array:
-    """Standard normals from uint32 words: a uniform on (−1, 1), then √2 erf⁻¹."""
+def normals_from_words(bits: jax.Array, dtype) -> jax.Array:
+    """Standard normals from uint32 words, as ``jax.random.normal`` maps its words.
+
+    Each word becomes a uniform on (−1, 1) (its top mantissa bits; for float64 all 32 bits
+    at the top of the mantissa), then ``√2 erf⁻¹`` of it.
+
+    Args:
+      bits: (...) uint32 random words.
+      dtype: float32 or float64, the dtype of the computation and of the result.
+
+    Returns:
+      (...) standard normals, one per word.
+    """
     return np.sqrt(2.0).astype(dtype) * lax.erf_inv(_uniform_open(bits, dtype))
+
+
+_normals_from_words = normals_from_words  # old private name, kept for benchmarks/run.py
 
 
 def standard_normal(key: jax.Array, shape: Sequence[int], dtype=jnp.float32) -> jax.Array:
@@ -129,5 +142,5 @@ def standard_normal(key: jax.Array, shape: Sequence[int], dtype=jnp.float32) -> 
     if count == 0:
         return jnp.zeros(shape, dtype)
     work = jnp.float64 if dtype == jnp.float64 else jnp.float32
-    z = _normals_from_words(threefry_2x32_words(data, lax.iota(jnp.uint32, count)), work)
+    z = normals_from_words(threefry_2x32_words(data, lax.iota(jnp.uint32, count)), work)
     return z.reshape(shape).astype(dtype)

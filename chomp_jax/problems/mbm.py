@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from chomp_jax.geometry.build import make_world, pad_world, quat_to_rot, world_counts
+from chomp_jax.geometry.build import make_world, pad_worlds, quat_to_rot
 from chomp_jax.geometry.world import World
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.base import Robot
@@ -253,16 +253,13 @@ def pad_problems(problems: Sequence[Problem]) -> list[Problem]:
       problems: problems of one robot.
 
     Returns:
-      The problems with each world padded to the maximum count of each obstacle kind.
+      The problems with each world padded to the maximum count of each obstacle kind
+      (``chomp_jax.geometry.build.pad_worlds``).
 
     """
     problems = list(problems)
-    if not problems:
-        return []
-    counts = [world_counts(p.world) for p in problems]
-    target = tuple(max(c[i] for c in counts) for i in range(len(counts[0])))
+    worlds = pad_worlds([p.world for p in problems])
     return [
-        Problem(robot=p.robot, world=pad_world(p.world, target), start=p.start, goal=p.goal,
-                name=p.name)
-        for p in problems
+        Problem(robot=p.robot, world=w, start=p.start, goal=p.goal, name=p.name)
+        for p, w in zip(problems, worlds, strict=True)
     ]

@@ -7,6 +7,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from chomp_jax.geometry.build import stack_worlds
 from chomp_jax.geometry.world import World
 from chomp_jax.robots.base import Robot
 
@@ -59,8 +60,6 @@ def stack_problems(problems: list[Problem]) -> Problem:
       whose robot is the (shared) robot of the first problem; vmap it with
       ``problem_axes(stacked)``.
     """
-    from chomp_jax.geometry import stack_worlds
-
     if not problems:
         raise ValueError("stack_problems: no problems")
     robot = problems[0].robot

@@ -39,8 +39,7 @@ class Robot:
         row-major enumeration of the sphere-index rectangles [a0, a1) x [b0, b1) (all sphere
         pairs of a checked link pair; see ``pair_blocks``). When given, self distances are
         computed block by block from contiguous slices (no gather, whose gradient is a
-        scatter-add): 1.8x cheaper with its gradient for the Panda's 690 pairs. Empty: the
-        gather path.
+        scatter-add, so the value and gradient are cheaper). Empty: the gather path.
     """
 
     lower: jax.Array

@@ -3,11 +3,12 @@
 ``mjx.kinematics`` handles every MuJoCo feature and is the reference here; for the costs of
 a trajectory optimizer only body poses of hinge/slide trees are needed. This module reads
 the same compiled ``MjModel`` (body offsets, joint axes and anchors, geom offsets) and
-composes the transforms body by body (a static loop over the tree at trace time). Measured
-on the Panda (2-core CPU): the jitted gradient of the sphere centres compiles in about a
-second instead of ~24 s through ``mjx.kinematics`` — a solve holds several kinematics calls
-(cost, gradient, checks), so with MJX a solve compiled for minutes. Values agree with
-MuJoCo C ``mj_kinematics`` to 1e-12 (tests/test_chain_fk.py).
+composes the transforms body by body (a static loop over the tree at trace time). The
+traced program is a short chain of 3x3 products per body instead of MuJoCo's general
+pipeline, so it compiles in a fraction of the time — which matters because a solve holds
+several kinematics calls (cost, gradient, checks); figures in ``benchmarks/README.md``
+("Design figures quoted from the code"). Values agree with MuJoCo C ``mj_kinematics`` to
+1e-12 (tests/test_chain_fk.py).
 """
 
 from __future__ import annotations
@@ -19,6 +20,10 @@ import numpy as np
 
 from chomp_jax._pytree import pytree_dataclass, replace, static_field
 from chomp_jax.robots.base import Robot
+from chomp_jax.robots.robot_model import robot_model_of
+
+JOINT_TYPES = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+"""The MuJoCo joint types (``mjtJoint``) chain kinematics composes: hinge and slide."""
 
 
 @pytree_dataclass
@@ -118,7 +123,7 @@ def chain_params(m: mujoco.MjModel, geom_ids, qpos_adr, host=None, dtype=None) -
         joints = []
         for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
             jt = int(m.jnt_type[j])
-            if jt not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+            if jt not in JOINT_TYPES:
                 raise ValueError(f"chain kinematics supports hinge/slide joints, joint {j} "
                                  f"has type {jt}")
             joints.append((j, jt == int(mujoco.mjtJoint.mjJNT_HINGE),
@@ -148,9 +153,10 @@ def with_chain_kinematics(robot: Robot) -> Robot:
 
     Returns:
       A ``Robot`` with identical limits, spheres and self pairs.
-    """
-    from chomp_jax.robots.mujoco_robot import robot_model_of
 
+    Raises:
+      TypeError: if ``robot`` was not loaded through MuJoCo.
+    """
     host = robot_model_of(robot)
     params = chain_params(host.mj_model, host.sphere_geom_ids, host.qpos_adr, host,
                           robot.radii.dtype)

@@ -1,8 +1,10 @@
-"""Robots loaded from a sphere-covered URDF (+ SRDF) through MuJoCo, kinematics by MJX.
+"""Robots loaded from a sphere-covered URDF (+ SRDF) through MuJoCo.
 
-``load_robot(folder)`` returns a ``Robot`` (the traced pytree every cost and optimizer sees)
-and a ``RobotModel`` (host-side: the ``mujoco.MjModel``, geom ids, link names) that the
-MJX collision backend and the MuJoCo-C checker need.
+``load_robot(folder)`` returns a ``Robot`` (the traced pytree every cost and optimizer sees;
+kinematics by ``chomp_jax.robots.chain`` or by MJX) and a ``RobotModel`` (host-side, from
+``chomp_jax.robots.robot_model``: the ``mujoco.MjModel``, geom ids, link names) that the
+MJX collision backend and the MuJoCo-C checker need. Imports go one way: this module uses
+``chain`` and ``robot_model``, neither of which imports it.
 
 Everything robot-specific comes from the files:
 
@@ -21,7 +23,6 @@ self pairs disappear. The loader therefore turns ``fusestatic`` off on the spec.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import itertools
 import xml.etree.ElementTree as ET
@@ -33,99 +34,20 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from chomp_jax import _xla
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.robots.base import Robot, pair_blocks
+from chomp_jax.robots.chain import JOINT_TYPES, with_chain_kinematics
+from chomp_jax.robots.robot_model import RobotModel, robot_model_of, robot_spec
 
-_SUPPORTED_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-
-
-def robot_spec(urdf_path: str | Path) -> mujoco.MjSpec:
-    """Parse a URDF into a ``mujoco.MjSpec`` with static-body fusing turned off.
-
-    Args:
-      urdf_path: path to the URDF file.
-
-    Returns:
-      A fresh spec (compile it, or add world geoms to it first).
-
-    """
-    spec = mujoco.MjSpec.from_file(str(urdf_path))
-    spec.compiler.fusestatic = False
-    spec.compiler.discardvisual = True
-    return spec
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class RobotModel:
-    """Host-side description of a robot loaded through MuJoCo.
-
-    Hashable and comparable by the content of its files, so it may sit in a static pytree
-    field (two loads of the same files share compiled functions).
-
-    Attributes:
-      name: robot name (URDF ``<robot name>``).
-      urdf_path: the URDF file.
-      srdf_path: the SRDF file, or None.
-      mj_model: the compiled ``mujoco.MjModel`` (fusestatic off).
-      joint_names: (dof,) joint names in configuration order.
-      qpos_adr: (dof,) address of each joint in ``qpos``.
-      lower: (dof,) lower limits (``-inf`` if unlimited).
-      upper: (dof,) upper limits (``+inf`` if unlimited).
-      sphere_geom_ids: (S,) MuJoCo geom id of each collision sphere.
-      sphere_radius: (S,) sphere radii.
-      sphere_link: (S,) link (body) name of each sphere.
-      link_groups: rigid groups of link names (links joined by fixed joints).
-      self_link_pairs: checked link pairs, each ``(link_a, link_b)``.
-      self_pairs: (P, 2) checked sphere pairs (indices into the S spheres).
-      key: content hash of the URDF and SRDF text.
-
-    """
-
-    name: str
-    urdf_path: Path
-    srdf_path: Path | None
-    mj_model: mujoco.MjModel
-    joint_names: tuple[str, ...]
-    qpos_adr: tuple[int, ...]
-    lower: np.ndarray
-    upper: np.ndarray
-    sphere_geom_ids: tuple[int, ...]
-    sphere_radius: np.ndarray
-    sphere_link: tuple[str, ...]
-    link_groups: tuple[tuple[str, ...], ...]
-    self_link_pairs: tuple[tuple[str, str], ...]
-    self_pairs: np.ndarray
-    key: str
-
-    def __hash__(self) -> int:
-        return hash(self.key)
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, RobotModel) and other.key == self.key
-
-    @property
-    def dof(self) -> int:
-        """Number of joints."""
-        return len(self.joint_names)
-
-    def spec(self) -> mujoco.MjSpec:
-        """Parse a fresh ``MjSpec`` of the robot (the one ``mj_model`` came from)."""
-        return robot_spec(self.urdf_path)
-
-    def qpos(self, q: np.ndarray) -> np.ndarray:
-        """Full MuJoCo ``qpos`` for a configuration.
-
-        Args:
-          q: (dof,) configuration.
-
-        Returns:
-          (nq,) qpos: ``qpos0`` with the robot joints set.
-
-        """
-        qpos = np.array(self.mj_model.qpos0, dtype=np.float64)
-        qpos[list(self.qpos_adr)] = q
-        return qpos
+__all__ = [
+    "MjxKinematics",
+    "RobotModel",
+    "load_robot",
+    "mjx_kinematics",
+    "mjx_sphere_fk",
+    "robot_model_of",
+    "robot_spec",
+]
 
 
 @pytree_dataclass
@@ -233,8 +155,12 @@ def load_robot(
       urdf: explicit URDF path (overrides the search).
       srdf: explicit SRDF path (overrides the search).
       kinematics: ``"chain"`` (default: pure-JAX composition of the MuJoCo model's body
-        transforms, ``chomp_jax.robots.chain``; same values, compiles ~10x faster) or
-        ``"mjx"`` (``mjx.kinematics``).
+        transforms, ``chomp_jax.robots.chain``; same values, a much shorter compile) or
+        ``"mjx"`` (``mjx.kinematics``). Loading changes no process-wide setting: jitted
+        code that runs MJX kinematics on the CPU wants the legacy XLA fusion emitters, which
+        ``chomp_jax._xla.cpu_jit(fn, mjx=True)`` passes per compilation (``jit_solve`` and
+        the command line do this); ``chomp_jax._xla.install_mjx()``, called before JAX
+        starts, is the explicit process-wide opt-in.
 
     Returns:
       ``(robot, robot_model)``: the traced ``Robot`` (``fk`` per ``kinematics``) and the
@@ -254,8 +180,6 @@ def load_robot(
 
     if kinematics not in ("chain", "mjx"):
         raise ValueError(f"kinematics must be 'chain' or 'mjx', got {kinematics!r}")
-    if kinematics == "mjx":
-        _xla.install_mjx(warn=True)  # before mjx.put_model initialises JAX (see chomp_jax._xla)
     spec = robot_spec(urdf_path)
     m = spec.compile()
     name = spec.modelname or urdf_path.stem
@@ -263,7 +187,7 @@ def load_robot(
     # joints
     joint_names, qpos_adr, lower, upper = [], [], [], []
     for j in range(m.njnt):
-        if int(m.jnt_type[j]) not in _SUPPORTED_JOINTS:
+        if int(m.jnt_type[j]) not in JOINT_TYPES:
             raise ValueError(f"joint {m.joint(j).name!r}: only hinge/slide joints are supported")
         joint_names.append(m.joint(j).name)
         qpos_adr.append(int(m.jnt_qposadr[j]))
@@ -345,24 +269,6 @@ def load_robot(
         self_blocks=pair_blocks(self_pairs),
     )
     if kinematics == "chain":
-        from chomp_jax.robots.chain import with_chain_kinematics
-
         robot = with_chain_kinematics(robot)
-    elif kinematics != "mjx":
-        raise ValueError(f"kinematics must be 'chain' or 'mjx', got {kinematics!r}")
     return robot, host
 
-
-def robot_model_of(robot: Robot) -> RobotModel:
-    """Return the host-side ``RobotModel`` of a robot made by ``load_robot``.
-
-    Raises:
-      TypeError: if ``robot`` was not loaded through MuJoCo.
-
-    """
-    params = robot.params
-    if isinstance(getattr(params, "host", None), RobotModel):
-        return params.host
-    if not isinstance(params, MjxKinematics):
-        raise TypeError(f"robot {robot.name!r} was not loaded by load_robot (no MuJoCo model)")
-    return params.host

@@ -1,10 +1,10 @@
 """JAX's persistent compilation cache for the ``chomp-jax`` command line.
 
-A Panda run spends most of a short config's wall time compiling (measured on the 2-core
-development CPU, ``chomp-jax run configs/mbm_panda.yaml --set problems.limit=3``: compile 47 s
-of 57 s); with the cache, a second run of the same config loads the compiled executables from
-disk instead (13.5 s of 19 s; what remains is tracing and lowering, which JAX does not cache).
-The cached executable is the one XLA compiled, so results are unchanged (tested).
+Most of the wall time of a short Panda run goes to compiling; with the cache, a second run
+of the same config loads the compiled executables from disk instead, and what remains is
+tracing and lowering, which JAX does not cache (figures: ``benchmarks/README.md``, "Design
+figures quoted from the code"). The cached executable is the one XLA compiled, so results
+are unchanged (tested).
 
 Only the command line turns it on, at its start (JAX decides whether to use the cache at the
 first compilation of a process). Library users enable it themselves with
