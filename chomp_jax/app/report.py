@@ -17,8 +17,10 @@ import platform
 import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
+from importlib import metadata
 from typing import Any
 
+import jax
 import numpy as np
 
 RESULT_KEYS = (
@@ -325,8 +327,6 @@ def sweep_rows(keys: Sequence[str], combos: Sequence[Mapping[str, Any]],
 
 def package_versions() -> dict[str, str | None]:
     """Versions of Python and the packages a run depends on."""
-    from importlib import metadata
-
     out: dict[str, str | None] = {"python": sys.version.split()[0]}
     for name in ("chomp_jax", "jax", "jaxlib", "numpy", "optax", "mujoco", "mujoco-mjx",
                  "pyyaml", "matplotlib"):
@@ -372,8 +372,6 @@ def machine_info() -> dict[str, Any]:
 
 def device_info() -> list[dict[str, Any]]:
     """List the JAX devices: id, platform and kind."""
-    import jax
-
     return [{"id": d.id, "platform": d.platform, "kind": getattr(d, "device_kind", None)}
             for d in jax.devices()]
 
@@ -393,8 +391,6 @@ def run_metadata(config: Mapping[str, Any], *, command: Sequence[str], compile_t
       A JSON-able dict.
 
     """
-    import jax
-
     return {
         "command": list(command),
         "config": dict(config),
