@@ -10,8 +10,8 @@ from pathlib import Path
 import jax
 import pytest
 
-from chomp_jax.runtime.cache import cache_dir, enable_persistent_cache, host_fingerprint
 from chomp_jax.app.report import read_jsonl
+from chomp_jax.runtime.cache import cache_dir, enable_persistent_cache, host_fingerprint
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED_CONFIG = ROOT / "configs" / "seed_point2d.yaml"

@@ -41,6 +41,7 @@ import numpy as np
 from mujoco import mjx
 
 from chomp_jax.collision.base import CollisionBackend
+from chomp_jax.collision.mujoco_geoms import MJ_GEOM_TYPES
 from chomp_jax.geometry.build import KINDS, WorldCounts, world_counts
 from chomp_jax.geometry.distance import FAR
 from chomp_jax.geometry.world import World
@@ -49,14 +50,6 @@ from chomp_jax.robots.base import Robot
 
 DEFAULT_MARGIN = 0.1
 """Default distance band (m) inside which the MJX backend is exact."""
-
-_GEOM_TYPE = {
-    "spheres": mujoco.mjtGeom.mjGEOM_SPHERE,
-    "boxes": mujoco.mjtGeom.mjGEOM_BOX,
-    "cylinders": mujoco.mjtGeom.mjGEOM_CYLINDER,
-    "capsules": mujoco.mjtGeom.mjGEOM_CAPSULE,
-    "planes": mujoco.mjtGeom.mjGEOM_PLANE,
-}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -105,7 +98,7 @@ def build_world_model(num_spheres: int, counts: WorldCounts) -> MjxWorldModel:
     for kind in KINDS:
         for i in range(getattr(counts, kind)):
             body.add_geom(
-                name=f"{kind}_{i}", type=_GEOM_TYPE[kind], size=[0.1, 0.1, 0.1],
+                name=f"{kind}_{i}", type=MJ_GEOM_TYPES[kind], size=[0.1, 0.1, 0.1],
                 pos=[FAR, FAR, FAR], contype=0, conaffinity=1,
             )
     m = spec.compile()
@@ -116,8 +109,12 @@ def build_world_model(num_spheres: int, counts: WorldCounts) -> MjxWorldModel:
     }
     sphere_of_geom = np.full(m.ngeom, -1, dtype=np.int32)
     sphere_of_geom[robot_geoms] = np.arange(num_spheres, dtype=np.int32)
+    # Concrete arrays even when first built inside a trace: the model is memoised, and a
+    # traced put_model would leak its tracers into later traces.
+    with jax.ensure_compile_time_eval():
+        model = mjx.put_model(m, impl="jax")
     return MjxWorldModel(
-        model=mjx.put_model(m, impl="jax"),
+        model=model,
         mj_model=m,
         robot_geoms=robot_geoms,
         world_geoms=world_geoms,

@@ -117,7 +117,6 @@ def normals_from_words(bits: jax.Array, dtype) -> jax.Array:
     return np.sqrt(2.0).astype(dtype) * lax.erf_inv(_uniform_open(bits, dtype))
 
 
-_normals_from_words = normals_from_words  # old private name, kept for benchmarks/run.py
 
 
 def standard_normal(key: jax.Array, shape: Sequence[int], dtype=jnp.float32) -> jax.Array:
