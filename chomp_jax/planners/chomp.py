@@ -72,10 +72,11 @@ class Chomp(Planner):
         """U(q) = w_s Φ_smooth + Σ_t state costs, for interior waypoints q (n, dof)."""
         problem = ctx.problem
         traj = with_endpoints(q, problem.start, problem.goal)
+        state = ctx.state_cost(traj)
         # ½Σ w_d‖A_d q̃‖² from the differences themselves: equal to ½qᵀKq + bᵀq + c, with the
         # same gradient Kq + b, but without the float32 cancellation of its large terms.
         smooth = smoothness_cost_direct(traj, jnp.asarray(self.derivative_weights))
-        return self.smoothness_weight * smooth + jnp.sum(ctx.state_cost(traj))
+        return self.smoothness_weight * smooth + jnp.sum(state)
 
     def step(self, ctx: PlanContext, state: ChompState, key: jax.Array
              ) -> tuple[ChompState, jax.Array]:
