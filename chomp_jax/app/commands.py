@@ -33,6 +33,7 @@ from chomp_jax.collision import get_backend
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
 from chomp_jax.solver import STATUS_NAMES, validate_inputs
+from chomp_jax.solver.solve import SEEDING
 
 
 def build_problems(cfg: Config) -> runtime.ProblemSet:
@@ -71,6 +72,10 @@ def uses_mjx(problems: runtime.ProblemSet, opts: dict[str, Any]) -> bool:
 def _validate(problems: runtime.ProblemSet, planner: Any, pc: PlannerConfig,
               cfg: Config) -> None:
     """Raise ``ConfigError`` for input the core rejects (before anything is compiled)."""
+    seeding = cfg.solve_options.get("seeding", "local")
+    if seeding not in SEEDING:
+        raise ConfigError(f"must be one of {', '.join(map(repr, SEEDING))}; got {seeding!r}",
+                          key="solve_options.seeding", file=cfg.source)
     try:
         validate_inputs(problems.stacked, planner, cfg.num_waypoints, cfg.num_seeds)
     except (TypeError, ValueError) as e:

@@ -137,6 +137,8 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
             rec["check_spacing"] = _float(fields["check_spacing"][i])
         if "seeds_success" in fields:
             rec["seeds_success"] = [bool(s) for s in fields["seeds_success"][i]]
+        if "global_seeded" in fields:
+            rec["global_seeded"] = bool(fields["global_seeded"][i])
         rec["cost_history"] = _floats(fields["cost_history"][i])
         for k, vals in (extra or {}).items():
             v = vals[i]

@@ -22,10 +22,12 @@ class Result(NamedTuple):
       cost_history: (num_iterations,) cost of the returned seed per iteration (the last
         value repeats after it stopped).
       min_distance: () smallest signed distance (world or self) along the checked path.
-      seed_index: () int32 which seed was returned.
+      seed_index: () int32 which seed was returned (−1: the global path's own waypoints,
+        returned when no optimized seed passed the check).
       check_spacing: () largest per-joint step between checked configurations.
       seeds_success: (num_seeds,) bool, seeds verified valid (the loop fine-checks one
         candidate seed per check, so unverified seeds read False).
+      global_seeded: () bool, the seeds came from the global stage (``seeding``).
     """
 
     trajectory: jax.Array
@@ -38,6 +40,7 @@ class Result(NamedTuple):
     seed_index: jax.Array
     check_spacing: jax.Array
     seeds_success: jax.Array
+    global_seeded: jax.Array
 
     def status_names(self) -> np.ndarray:
         """Status names with the same shape as ``status``."""

@@ -57,3 +57,21 @@ def make_seeds(problem: Any, metric, key, num_seeds: int, num_waypoints: int, se
     else:
         seeds = jnp.where(idx == 0, via_seeds, seeds)
     return jnp.clip(seeds, lo, hi)
+
+
+def seeds_along(traj: jax.Array, problem: Any, metric, key, num_seeds: int, scale) -> jax.Array:
+    """Seeds around one trajectory (T, dof): itself, then smooth N(0, K⁻¹) perturbations.
+
+    The perturbations are normalised to a largest marginal deviation of ``scale`` (as the
+    smooth seeds of ``make_seeds``), so the seeds stay in the trajectory's homotopy class.
+
+    Returns:
+      (S, T, dof) trajectories, endpoints exactly equal to start and goal.
+    """
+    dof = traj.shape[1]
+    eps = sample_banded(metric.chol, key, (num_seeds,), num_cols=dof)
+    eps = eps * (scale / jnp.sqrt(jnp.max(jnp.diagonal(metric.kinv))))
+    pad = jnp.zeros((num_seeds, 1, dof), traj.dtype)
+    seeds = traj + jnp.concatenate([pad, eps, pad], axis=1)
+    seeds = jnp.where(jnp.arange(num_seeds)[:, None, None] == 0, traj, seeds)
+    return jnp.clip(seeds, problem.robot.lower, problem.robot.upper)

@@ -28,12 +28,27 @@ from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.metric import make_metric
 from chomp_jax.solver.check import Check, fine_check, min_clearance
 from chomp_jax.solver.result import Result
-from chomp_jax.solver.seeds import make_seeds
+from chomp_jax.solver.rrt import GlobalPath, resample_path, rrt_connect
+from chomp_jax.solver.seeds import make_seeds, seeds_along
 from chomp_jax.solver.status import Status
 from chomp_jax.solver.validate import validate_inputs
 
 STALL_ITERATIONS = 5
 """Consecutive iterations with relative cost change below ``tol`` that make a seed converged."""
+
+SEEDING = ("auto", "local", "graph")
+"""Values of ``solve(..., seeding=...)``."""
+
+GLOBAL_SEED_SCALE = 0.1
+"""Largest marginal deviation of the seeds around a global path, as a share of ``seed_noise``."""
+
+GLOBAL_BLOCKS = 5
+"""Blocks the optimizer gets after a restart along a global path whose own waypoints passed
+the check; if no optimized seed passes by then, those waypoints are returned."""
+
+GLOBAL_CHECK_FACTOR = 4
+"""Global paths are long (they go around obstacles): their checks use this many times
+``check_points``, so that they meet ``check_resolution``."""
 
 
 class LoopState(NamedTuple):
@@ -50,6 +65,11 @@ class LoopState(NamedTuple):
       history: (I, S) cost per iteration and seed (NaN where not accepted).
       key: PRNG key of the loop.
       stall: (S,) consecutive iterations whose relative cost change was below ``tol``.
+      global_seeded: () the seeds were replaced by seeds along a global path.
+      fallback: (T, dof) the global path's waypoints (the returned trajectory if no
+        optimized seed passes the check and it does).
+      fallback_check: ``Check`` of ``fallback`` (fails where there is none).
+      restart_block: () block at which the seeds restarted along the global path.
     """
 
     block: jax.Array
@@ -62,6 +82,10 @@ class LoopState(NamedTuple):
     history: jax.Array
     key: jax.Array
     stall: jax.Array
+    global_seeded: jax.Array
+    fallback: jax.Array
+    fallback_check: Check
+    restart_block: jax.Array
 
 
 def _where_seeds(mask: jax.Array, a: Any, b: Any) -> Any:
@@ -100,6 +124,7 @@ def solve(
     check_every: int = 10,
     cost_fn: Callable | None = None,
     restarts: bool = True,
+    seeding: str = "local",
 ) -> Result:
     """Plan one problem with several seeds in one batch; return the best valid seed.
 
@@ -113,18 +138,30 @@ def solve(
         ``chomp_jax.collision.BACKENDS`` or a ``CollisionBackend``. The fine check always
         uses the exact ``"spheres"`` distances.
       check_resolution: largest per-joint step between configurations of the fine check.
-      check_points: static number of configurations added by the fine check.
+      check_points: static number of configurations added by the fine check
+        (``GLOBAL_CHECK_FACTOR`` times as many for trajectories seeded by the global stage).
       check_every: static iterations per block between checks.
       cost_fn: static optional ``f(problem, traj (T, dof)) -> (T,)`` per-waypoint state cost
         replacing the obstacle, self-collision and joint-limit costs (planners that do not
         differentiate it only, i.e. STOMP; it need not be differentiable).
       restarts: static; seeds that converge while still in collision restart from new
         random seeds (within the same iteration budget).
+      seeding: static; where the seeds come from. ``"local"`` (default): the straight line,
+        via-point and smooth random seeds (``make_seeds``). ``"graph"``: seeds along a path
+        of the global stage (``chomp_jax.solver.rrt``, checked at ``check_resolution``),
+        local seeds where it finds none. ``"auto"``: local seeds first; when after the
+        first block no seed is free even at its waypoints, all seeds restart along a global
+        path. Under ``jax.vmap`` ``"auto"``'s branch becomes a select, so the global stage
+        is computed for every member. With a global path whose own waypoints pass the
+        check, the optimizer gets ``GLOBAL_BLOCKS`` blocks to return a smoother valid
+        trajectory, else those waypoints are returned (``seed_index`` −1).
 
     Returns:
       ``Result`` of the best seed.
     """
     backend = get_backend(backend)
+    if seeding not in SEEDING:
+        raise ValueError(f"seeding must be one of {SEEDING}, got {seeding!r}")
     if cost_fn is not None and planner.needs_gradient:
         raise ValueError(f"cost_fn replaces the obstacle cost of planners that need no "
                          f"gradient (STOMP): {type(planner).__name__} needs the gradient of "
@@ -138,6 +175,25 @@ def solve(
 
     k_seed, k_loop = jax.random.split(key)
     seeds = make_seeds(problem, metric, k_seed, num_seeds, num_waypoints, planner.seed_noise)
+    # The global stage's key is its own, so "local" draws exactly the numbers it always did.
+    k_global = jax.random.fold_in(key, 0x676C6F62)
+
+    def global_seeds() -> tuple[jax.Array, jax.Array, jax.Array, Check]:
+        # Seeds along a global path; the path's own waypoints (corners kept, so free when
+        # the path is) are checked and kept as the fallback result.
+        found: GlobalPath = rrt_connect(problem, k_global, check_resolution)
+        traj = resample_path(found.path, num_waypoints)
+        along = seeds_along(traj, problem, metric, jax.random.fold_in(k_global, 1),
+                            num_seeds, GLOBAL_SEED_SCALE * planner.seed_noise)
+        check = fine_check(problem, traj, check_resolution, GLOBAL_CHECK_FACTOR * check_points)
+        return found.found, along, traj, check._replace(valid=check.valid & found.found)
+
+    global0 = jnp.asarray(False)
+    fallback0 = seeds[0]
+    fallback_check0 = Check.failed(seeds.dtype)
+    if seeding == "graph":
+        global0, along, fallback0, fallback_check0 = global_seeds()
+        seeds = jnp.where(global0, along, seeds)
     num_blocks = max(1, math.ceil(planner.num_iterations / check_every))
     num_iters = num_blocks * check_every
     dtype = seeds.dtype
@@ -148,14 +204,34 @@ def solve(
     def full(q):
         return jnp.concatenate([start_b, q, goal_b], axis=1)
 
-    def candidate_check(trajs, nonfinite):
+    def candidate_check(trajs, nonfinite, global_seeded):
         # Fine-check only the seed with the best clearance at its waypoints: one seed's
         # check per block instead of every seed's. The loop stops right after a check, so
         # the last check describes the returned trajectory and no final check is needed.
-        coarse = jax.vmap(lambda t: min_clearance(problem, t))(trajs)
-        cand = jnp.argmax(jnp.where(nonfinite, -jnp.inf, coarse))
-        check = fine_check(problem, trajs[cand], check_resolution, check_points)
-        return check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32)
+        coarse = jnp.where(nonfinite, -jnp.inf,
+                           jax.vmap(lambda t: min_clearance(problem, t))(trajs))
+        cand = jnp.argmax(coarse)
+        if seeding == "local":
+            check = fine_check(problem, trajs[cand], check_resolution, check_points)
+        else:
+            check = jax.lax.cond(
+                global_seeded,
+                lambda t: fine_check(problem, t, check_resolution,
+                                     GLOBAL_CHECK_FACTOR * check_points),
+                lambda t: fine_check(problem, t, check_resolution, check_points),
+                trajs[cand])
+        return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
+                coarse[cand])
+
+    def restart_globally(s: LoopState) -> LoopState:
+        found, along, traj, check = global_seeds()
+        fresh = LoopState(
+            block=s.block, states=init(along), done=jnp.zeros(num_seeds, bool),
+            nonfinite=jnp.zeros(num_seeds, bool), check=s.check, candidate=s.candidate,
+            iterations=s.iterations, history=s.history, key=s.key,
+            stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=jnp.asarray(True),
+            fallback=traj, fallback_check=check, restart_block=s.block)
+        return jax.tree_util.tree_map(lambda a, b: jnp.where(found, a, b), fresh, s)
 
     def one_iteration(s: LoopState, it) -> tuple[LoopState, None]:
         key, sub = jax.random.split(s.key)
@@ -178,8 +254,14 @@ def solve(
 
     def one_block(s: LoopState) -> LoopState:
         s, _ = jax.lax.scan(one_iteration, s, s.block * check_every + jnp.arange(check_every))
-        check, cand = candidate_check(full(s.states.q), s.nonfinite)
+        check, cand, coarse = candidate_check(full(s.states.q), s.nonfinite, s.global_seeded)
         s = s._replace(block=s.block + 1, check=check, candidate=cand)
+        if seeding == "auto":
+            # No seed free even at its waypoints after the first block: the local seeds are
+            # in the wrong homotopy class; restart every seed along a global path.
+            need = (s.block == 1) & ~check.valid & (coarse < 0.0)
+            s = jax.lax.cond(need, restart_globally, lambda s: s, s)
+            check = s.check
         if restarts:
             # Seeds that converged in collision start over from fresh random seeds.
             key, k_restart = jax.random.split(s.key)
@@ -192,33 +274,41 @@ def solve(
         return s
 
     def keep_going(s: LoopState) -> jax.Array:
-        return (s.block < num_blocks) & ~s.check.valid & ~jnp.all(s.done)
+        spent = s.fallback_check.valid & (s.block - s.restart_block >= GLOBAL_BLOCKS)
+        return (s.block < num_blocks) & ~s.check.valid & ~jnp.all(s.done) & ~spent
 
     s = jax.lax.while_loop(keep_going, one_block, LoopState(
         block=jnp.asarray(0), states=init(seeds), done=jnp.zeros(num_seeds, bool),
         nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype),
         candidate=jnp.zeros((), jnp.int32), iterations=jnp.zeros(num_seeds, jnp.int32),
         history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
-        stall=jnp.zeros(num_seeds, jnp.int32)))
+        stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
+        fallback_check=fallback_check0, restart_block=jnp.asarray(0)))
 
+    # No optimized seed passed, but the global path's waypoints did: return those.
+    use_fallback = ~s.check.valid & s.fallback_check.valid
+    check = jax.tree_util.tree_map(lambda a, b: jnp.where(use_fallback, a, b),
+                                   s.fallback_check, s.check)
     best = s.candidate
-    cost = planner.objective(ctx, s.states.q[best])
-    code = _status(s.check, s.nonfinite, s.done[best])
+    traj = jnp.where(use_fallback, s.fallback, full(s.states.q)[best])
+    cost = planner.objective(ctx, traj[1:-1])
+    code = _status(check, s.nonfinite & ~use_fallback, s.done[best])
     # History of the returned seed: cost per accepted iteration, then the final cost.
     hist = s.history[:, best]
-    hist = jnp.where(jnp.isnan(hist), cost, hist)
+    hist = jnp.where(jnp.isnan(hist) | use_fallback, cost, hist)
     hist = jnp.where(jnp.arange(num_iters) < s.iterations[best], hist, cost)
     return Result(
-        trajectory=full(s.states.q)[best],
+        trajectory=traj,
         success=(code == Status.SUCCESS),
         status=code,
         iterations=s.iterations[best],
         cost=cost,
         cost_history=hist,
-        min_distance=s.check.min_distance,
-        seed_index=best,
-        check_spacing=s.check.spacing,
+        min_distance=check.min_distance,
+        seed_index=jnp.where(use_fallback, -1, best).astype(jnp.int32),
+        check_spacing=check.spacing,
         seeds_success=(jnp.arange(num_seeds) == best) & s.check.valid,
+        global_seeded=s.global_seeded,
     )
 
 

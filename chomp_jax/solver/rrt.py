@@ -1,0 +1,277 @@
+"""Global seeding: a batched bidirectional RRT (RRT-Connect style), shortcut, in JAX.
+
+Local optimizers started near the straight line rarely find the one corridor that leads
+into a cage. This stage finds a collision-free path, which CHOMP or STOMP then smooth and
+push away from obstacles. It follows RRT-Connect (Kuffner and LaValle, ICRA 2000): two trees
+grow from start and goal toward random samples and toward each other; a path is found when a
+straight segment joins them. Every shape is fixed, so it is one jitted, vmappable function:
+
+* each iteration extends the smaller tree (as RRT-Connect swaps its trees) twice toward
+  ``batch`` targets at once (uniform samples within
+  the joint limits; with probability ``bias`` a node of the other tree; with probability
+  ``local_fraction`` a perturbed node of the tree itself): every target
+  pulls its nearest tree node by at most ``step`` (largest joint move); the new node is
+  kept when the segment is free at the check resolution;
+* then the ``num_connect`` closest pairs of (new node, other tree's node) within
+  ``connect_span`` are checked as straight segments at the check resolution;
+* the loop stops at the first free connection or after ``max_iterations``;
+* the path (start … joint … goal) is shortcut (``num_shortcuts`` random pairs of its
+  points whose segment is free replace the points between them) and resampled by arclength
+  into the solve's waypoints.
+
+Collisions use the fine check's model (``costs.trajectory_clearance``: world and self, the
+exact sphere distances), so a found path is valid at ``resolution`` on its own.
+
+Each MotionBenchMaker problem has its own world, so trees are grown per problem and nothing
+is reused across problems.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from chomp_jax.costs import trajectory_clearance
+
+
+class GlobalPath(NamedTuple):
+    """Outcome of ``rrt_connect``.
+
+    Attributes:
+      found: () bool, a path whose every segment passed the check at the resolution.
+      path: (P, dof) path points from start to goal (repeated points are zero-length
+        segments); shortcut when ``found``.
+      iterations: () int32 iterations run.
+      nodes: (2,) int32 nodes of the start and goal trees.
+    """
+
+    found: jax.Array
+    path: jax.Array
+    iterations: jax.Array
+    nodes: jax.Array
+
+
+class _Trees(NamedTuple):
+    nodes: jax.Array  # (2, C, dof)
+    parent: jax.Array  # (2, C) int32
+    count: jax.Array  # (2,) int32
+    found: jax.Array  # () bool
+    link: jax.Array  # (2,) int32: joined nodes of tree 0 and tree 1
+    it: jax.Array  # () int32
+    key: jax.Array
+
+
+def _free(problem: Any, q: jax.Array) -> jax.Array:
+    """(M,) configurations whose world and self distances are all >= 0."""
+    world_min, self_min = trajectory_clearance(problem, q)
+    return (world_min >= 0.0) & (self_min >= 0.0)
+
+
+def segments_free(problem: Any, a: jax.Array, b: jax.Array, num_points: int) -> jax.Array:
+    """(B,) straight segments a → b (B, dof) free at ``num_points`` points each (end included).
+
+    The points are at t = 1/num_points … 1, so with the start known free no joint moves
+    more than ``max|b − a| / num_points`` between checked configurations.
+    """
+    t = (jnp.arange(num_points, dtype=a.dtype) + 1.0) / num_points
+    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (B, M, dof)
+    return jnp.all(_free(problem, pts.reshape(-1, a.shape[-1])).reshape(pts.shape[:2]), axis=1)
+
+
+def _limits(problem: Any) -> tuple[jax.Array, jax.Array]:
+    """Sampling box: the joint limits, ±π around the endpoints' midpoint where unlimited."""
+    lo, hi = problem.robot.lower, problem.robot.upper
+    mid = 0.5 * (problem.start + problem.goal)
+    finite = jnp.isfinite(lo) & jnp.isfinite(hi)
+    return jnp.where(finite, lo, mid - jnp.pi), jnp.where(finite, hi, mid + jnp.pi)
+
+
+def _trace(parent: jax.Array, node: jax.Array, length: int) -> jax.Array:
+    """(length,) node, its parent, …, the root, the root, … (the root is its own parent)."""
+
+    def up(n, _):
+        return parent[n], n
+
+    return jax.lax.scan(up, node, None, length=length)[1]
+
+
+def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int = 1024,
+                batch: int = 16, step: float = 0.5, bias: float = 0.2,
+                local_fraction: float = 0.3,
+                connect_span: float = 1.5, num_connect: int = 4, max_iterations: int = 128,
+                max_depth: int = 48, num_shortcuts: int = 32) -> GlobalPath:
+    """A collision-free path from start to goal by a batched bidirectional RRT.
+
+    Args:
+      problem: ``Problem`` (unbatched; ``jax.vmap`` over problems).
+      key: PRNG key.
+      resolution: static largest per-joint step between checked configurations.
+      capacity: static nodes per tree.
+      batch: static targets per tree and iteration.
+      step: static largest joint move of one extension (rad or world units).
+      bias: static probability that a target is a node of the other tree.
+      local_fraction: static probability that a target is a random node of the tree itself,
+        perturbed by N(0, (2 step)²) per joint.
+      connect_span: static largest joint move of a connecting segment.
+      num_connect: static connecting segments checked per iteration.
+      max_iterations: static iteration budget.
+      max_depth: static longest branch (nodes) traced from a tree's root.
+      num_shortcuts: static shortcut attempts on the found path.
+
+    Returns:
+      ``GlobalPath`` with ``2 * max_depth`` path points.
+    """
+    dof = problem.start.shape[0]
+    dtype = problem.start.dtype
+    lo, hi = _limits(problem)
+    # Static point counts: no joint moves more than ``resolution`` between checks.
+    n_ext = _points(step, resolution)
+    n_con = _points(connect_span, resolution)
+    roots = jnp.stack([problem.start, problem.goal])
+    nodes0 = jnp.broadcast_to(roots[:, None, :], (2, capacity, dof)).astype(dtype)
+    state0 = _Trees(nodes0, jnp.zeros((2, capacity), jnp.int32), jnp.ones((2,), jnp.int32),
+                    jnp.asarray(False), jnp.zeros((2,), jnp.int32), jnp.asarray(0), key)
+    slot = jnp.arange(capacity)
+
+    def nearest(tree_nodes, count, x):
+        d = jnp.sum((x[:, None, :] - tree_nodes[None]) ** 2, axis=-1)  # (B, C)
+        return jnp.argmin(jnp.where(slot[None] < count, d, jnp.inf), axis=1)
+
+    half_batch = batch
+
+    def extend(tree_nodes, parent, count, other_nodes, other_count, k):
+        k_u, k_b, k_o, k_s, k_n = jax.random.split(k, 5)
+        batch = 2 * half_batch
+        uniform = lo + jax.random.uniform(k_u, (batch, dof), dtype) * (hi - lo)
+        other = other_nodes[jax.random.randint(k_o, (batch,), 0, other_count)]
+        # Local exploration: a random node of this tree moved by up to ~2 steps per joint;
+        # it grows a tree along a narrow passage, where far uniform targets are blocked.
+        own = tree_nodes[jax.random.randint(k_s, (batch,), 0, count)]
+        local = jnp.clip(own + 2.0 * step * jax.random.normal(k_n, (batch, dof), dtype), lo, hi)
+        u = jax.random.uniform(k_b, (batch, 1))
+        target = jnp.where(u < bias, other, jnp.where(u < bias + local_fraction, local,
+                                                       uniform))
+        near = nearest(tree_nodes, count, target)
+        base = tree_nodes[near]
+        delta = target - base
+        span = jnp.max(jnp.abs(delta), axis=-1, keepdims=True)
+        new = base + delta * jnp.minimum(1.0, step / jnp.maximum(span, 1e-12))
+        ok = segments_free(problem, base, new, n_ext) & (span[:, 0] > 1e-9)
+        rank = jnp.cumsum(ok) - 1
+        pos = jnp.where(ok & (count + rank < capacity), count + rank, capacity)
+        tree_nodes = tree_nodes.at[pos].set(new, mode="drop")
+        parent = parent.at[pos].set(near.astype(jnp.int32), mode="drop")
+        added = jnp.minimum(count + jnp.sum(ok), capacity).astype(jnp.int32)
+        return tree_nodes, parent, added, new, pos
+
+    def one_iteration(s: _Trees) -> _Trees:
+        # The smaller tree grows (as RRT-Connect swaps its trees), by two batches at once: a
+        # tree rooted in a narrow passage (a goal inside a cage) gets the samples it needs.
+        t = jnp.argmin(s.count)
+        key, k0, k1 = jax.random.split(s.key, 3)
+        other_nodes, other_count = s.nodes[1 - t], s.count[1 - t]
+        del k1
+        n, p, c, cand_x, cand_pos = extend(s.nodes[t], s.parent[t], s.count[t], other_nodes,
+                                           other_count, k0)
+        other_near = nearest(other_nodes, other_count, cand_x)
+        other_x = other_nodes[other_near]
+        gap = jnp.max(jnp.abs(other_x - cand_x), axis=-1)
+        usable = (cand_pos < capacity) & (gap <= connect_span)
+        _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
+        free = segments_free(problem, cand_x[pick], other_x[pick], n_con) & usable[pick]
+        hit = jnp.any(free)
+        c_best = pick[jnp.argmax(free)]
+        own, oth = cand_pos[c_best], other_near[c_best]
+        link = jnp.where(t == 0, jnp.stack([own, oth]), jnp.stack([oth, own]))
+        return _Trees(s.nodes.at[t].set(n), s.parent.at[t].set(p), s.count.at[t].set(c), hit,
+                      jnp.where(hit, link, s.link).astype(jnp.int32), s.it + 1, key)
+
+    s = jax.lax.while_loop(lambda s: ~s.found & (s.it < max_iterations), one_iteration,
+                           state0)
+    branch0 = _trace(s.parent[0], s.link[0], max_depth)  # a, …, start, start, …
+    branch1 = _trace(s.parent[1], s.link[1], max_depth)  # b, …, goal, goal, …
+    reaches = (branch0[-1] == 0) & (branch1[-1] == 0)
+    path = jnp.concatenate([s.nodes[0][branch0[::-1]], s.nodes[1][branch1]], axis=0)
+    found = s.found & reaches
+    path = jnp.where(found, shortcut(problem, path, jax.random.fold_in(key, 1), resolution,
+                                     num_shortcuts, n_con), path)
+    return GlobalPath(found, path, s.it, s.count)
+
+
+def _points(span: float, resolution: Any) -> int:
+    """Static check points for a segment of largest joint move ``span`` at ``resolution``."""
+    return max(1, math.ceil(float(span) / float(resolution) - 1e-9))
+
+
+def shortcut(problem: Any, path: jax.Array, key: jax.Array, resolution: Any,
+             num_shortcuts: int, num_points: int) -> jax.Array:
+    """Random shortcuts of a free path (P, dof); the shape stays fixed.
+
+    Each attempt picks two points i < j; when their straight segment is free (checked at
+    ``num_points`` points, so only segments of largest joint move at most
+    ``num_points * resolution`` are tried) the points between them move onto it.
+    """
+    p = path.shape[0]
+    idx = jnp.arange(p)
+
+    def attempt(pts, k):
+        ka, kb = jax.random.split(k)
+        i = jax.random.randint(ka, (), 0, p - 2)
+        j = jax.random.randint(kb, (), i + 2, p)
+        span = jnp.max(jnp.abs(pts[j] - pts[i]))
+        ok = (span <= num_points * resolution) & segments_free(
+            problem, pts[i][None], pts[j][None], num_points)[0]
+        t = ((idx - i) / (j - i)).astype(pts.dtype)[:, None]
+        inside = ok & (idx > i) & (idx < j)
+        return jnp.where(inside[:, None], pts[i] + t * (pts[j] - pts[i]), pts), None
+
+    return jax.lax.scan(attempt, path, jax.random.split(key, num_shortcuts))[0]
+
+
+def resample_path(path: jax.Array, num_waypoints: int) -> jax.Array:
+    """(T, dof) waypoints along a piecewise-linear path, its corners kept.
+
+    Waypoints are evenly spaced by L2 arclength, except that the waypoint nearest to each
+    corner of the path (a point where its direction changes) moves onto that corner, when
+    the corner lies within half a spacing. With at most one corner per spacing the
+    waypoints' polyline is the path itself, so a path that is free at the check resolution
+    gives waypoints that are too.
+
+    Args:
+      path: (P, dof) path points (repeated points are zero-length segments).
+      num_waypoints: static T; the first and last waypoints are ``path[0]`` and ``path[-1]``.
+    """
+    d = jnp.diff(path, axis=0)
+    seg = jnp.sqrt(jnp.sum(d * d, axis=-1))
+    cum = jnp.concatenate([jnp.zeros((1,), seg.dtype), jnp.cumsum(seg)])
+    total = cum[-1]
+    u = jnp.linspace(0.0, 1.0, num_waypoints, dtype=path.dtype) * total
+    idx = jnp.clip(jnp.searchsorted(cum, u, side="right") - 1, 0, path.shape[0] - 2)
+    seg_len = seg[idx]
+    frac = jnp.where(seg_len > 0, (u - cum[idx]) / jnp.where(seg_len > 0, seg_len, 1.0), 0.0)
+    out = path[idx] + frac[:, None] * (path[idx + 1] - path[idx])
+    # Corners: interior points whose incoming and outgoing directions differ (zero-length
+    # segments skipped: the direction before a point is that of the last real segment).
+    unit = d / jnp.maximum(seg, 1e-12)[:, None]
+    real = seg > 1e-9
+
+    def last_dir(prev, x):
+        u_, r = x
+        cur = jnp.where(r, u_, prev)
+        return cur, cur
+
+    _, before = jax.lax.scan(last_dir, unit[0], (unit, real))  # direction into point j + 1
+    _, after = jax.lax.scan(last_dir, unit[-1], (unit[::-1], real[::-1]))
+    after = after[::-1]  # direction out of point j
+    cos = jnp.sum(before[:-1] * after[1:], axis=-1)  # at interior points 1 … P − 2
+    corner = jnp.concatenate([jnp.zeros(1, bool), cos < 1.0 - 1e-6, jnp.zeros(1, bool)])
+    corner = corner & jnp.concatenate([real, jnp.zeros(1, bool)])  # last copy of a point
+    gap = jnp.abs(u[:, None] - cum[None, :])  # (T, P)
+    gap = jnp.where(corner[None, :], gap, jnp.inf)
+    near = jnp.argmin(gap, axis=1)
+    snap = jnp.min(gap, axis=1) <= 0.5 * total / (num_waypoints - 1)
+    out = jnp.where(snap[:, None], path[near], out)
+    return out.at[0].set(path[0]).at[-1].set(path[-1])
