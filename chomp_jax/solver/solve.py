@@ -42,6 +42,11 @@ SEEDING = ("auto", "local", "graph")
 GLOBAL_SEED_SCALE = 0.1
 """Largest marginal deviation of the seeds around a global path, as a share of ``seed_noise``."""
 
+AUTO_LATE_BLOCK = 5
+"""``seeding="auto"`` also restarts along a new global path every this many blocks while no
+seed is valid and no global path gave valid waypoints (seeds free at their waypoints can
+still cross a thin wall between them; a global search can fail)."""
+
 GLOBAL_BLOCKS = 5
 """Blocks the optimizer gets after a restart along a global path whose own waypoints passed
 the check; if no optimized seed passes by then, those waypoints are returned."""
@@ -150,9 +155,10 @@ def solve(
         via-point and smooth random seeds (``make_seeds``). ``"graph"``: seeds along a path
         of the global stage (``chomp_jax.solver.rrt``, checked at ``check_resolution``),
         local seeds where it finds none. ``"auto"``: local seeds first; when after the
-        first block no seed is free even at its waypoints, all seeds restart along a global
-        path. Under ``jax.vmap`` ``"auto"``'s branch becomes a select, so the global stage
-        is computed for every member. With a global path whose own waypoints pass the
+        first block no seed is free even at its waypoints, or every ``AUTO_LATE_BLOCK``
+        blocks while none is valid, all seeds restart along a new global path. Under ``jax.vmap``
+        ``"auto"``'s branch becomes a select, so the global stage is computed for every
+        member. With a global path whose own waypoints pass the
         check, the optimizer gets ``GLOBAL_BLOCKS`` blocks to return a smoother valid
         trajectory, else those waypoints are returned (``seed_index`` −1).
 
@@ -178,13 +184,14 @@ def solve(
     # The global stage's key is its own, so "local" draws exactly the numbers it always did.
     k_global = jax.random.fold_in(key, 0x676C6F62)
 
-    def global_seeds() -> tuple[jax.Array, jax.Array, jax.Array, Check]:
+    def global_seeds(attempt: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, Check]:
         # Seeds along a global path; the path's own waypoints (corners kept, so free when
         # the path is) are checked and kept as the fallback result.
-        found: GlobalPath = rrt_connect(problem, k_global, check_resolution)
+        k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
+        found: GlobalPath = rrt_connect(problem, k_rrt, check_resolution)
         traj = resample_path(found.path, num_waypoints)
-        along = seeds_along(traj, problem, metric, jax.random.fold_in(k_global, 1),
-                            num_seeds, GLOBAL_SEED_SCALE * planner.seed_noise)
+        along = seeds_along(traj, problem, metric, k_along, num_seeds,
+                            GLOBAL_SEED_SCALE * planner.seed_noise)
         check = fine_check(problem, traj, check_resolution, GLOBAL_CHECK_FACTOR * check_points)
         return found.found, along, traj, check._replace(valid=check.valid & found.found)
 
@@ -192,7 +199,7 @@ def solve(
     fallback0 = seeds[0]
     fallback_check0 = Check.failed(seeds.dtype)
     if seeding == "graph":
-        global0, along, fallback0, fallback_check0 = global_seeds()
+        global0, along, fallback0, fallback_check0 = global_seeds(jnp.asarray(0))
         seeds = jnp.where(global0, along, seeds)
     num_blocks = max(1, math.ceil(planner.num_iterations / check_every))
     num_iters = num_blocks * check_every
@@ -224,7 +231,7 @@ def solve(
                 coarse[cand])
 
     def restart_globally(s: LoopState) -> LoopState:
-        found, along, traj, check = global_seeds()
+        found, along, traj, check = global_seeds(s.block)
         fresh = LoopState(
             block=s.block, states=init(along), done=jnp.zeros(num_seeds, bool),
             nonfinite=jnp.zeros(num_seeds, bool), check=s.check, candidate=s.candidate,
@@ -257,9 +264,12 @@ def solve(
         check, cand, coarse = candidate_check(full(s.states.q), s.nonfinite, s.global_seeded)
         s = s._replace(block=s.block + 1, check=check, candidate=cand)
         if seeding == "auto":
-            # No seed free even at its waypoints after the first block: the local seeds are
-            # in the wrong homotopy class; restart every seed along a global path.
-            need = (s.block == 1) & ~check.valid & (coarse < 0.0)
+            # No seed free even at its waypoints after the first block, or none valid after
+            # every AUTO_LATE_BLOCK blocks: the seeds are in the wrong homotopy class; restart
+            # every seed along a (new) global path, until one gives valid waypoints.
+            need = ~check.valid & ~s.fallback_check.valid & (
+                ((s.block == 1) & (coarse < 0.0) & ~s.global_seeded)
+                | (s.block % AUTO_LATE_BLOCK == 0))
             s = jax.lax.cond(need, restart_globally, lambda s: s, s)
             check = s.check
         if restarts:
