@@ -62,7 +62,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from chomp_jax.collision.check import check_trajectory_mujoco  # noqa: E402
+from chomp_jax.collision.check import check_trajectory_mujoco, densify_path  # noqa: E402
 from chomp_jax.data import mbm_root  # noqa: E402
 from chomp_jax.geometry.world import World  # noqa: E402
 from chomp_jax.problems.mbm import load_scene_folder  # noqa: E402
@@ -177,16 +177,6 @@ def vamp_environment(world: World, cylinder: str) -> tuple[Any, dict[str, int]]:
 # --------------------------------------------------------------------------- checking
 
 
-def densify(path: np.ndarray, resolution: float) -> np.ndarray:
-    """Split every straight segment so that no joint moves more than ``resolution``."""
-    out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        k = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution)))
-        s = (np.arange(1, k + 1) / k)[:, None]
-        out.append(a + s * (b - a))
-    return np.concatenate(out)
-
-
 def check_path(model: Any, problem: Any, path: np.ndarray, resolution: float,
                env: Any) -> dict[str, Any]:
     """Independent MuJoCo-C check of a waypoint path (end points, collisions, limits).
@@ -198,7 +188,7 @@ def check_path(model: Any, problem: Any, path: np.ndarray, resolution: float,
     start, goal = np.asarray(problem.start), np.asarray(problem.goal)
     ends_ok = bool(np.allclose(path[0], start, atol=1e-5)
                    and np.allclose(path[-1], goal, atol=1e-5))
-    dense = densify(path, resolution)
+    dense = densify_path(path, resolution)
     chk = check_trajectory_mujoco(model, problem.world, dense)
     worst = None
     contacts = chk["world_contacts"] + chk["self_contacts"]

@@ -23,7 +23,7 @@ import jax
 import numpy as np
 
 from chomp_jax import fine_check, runtime
-from chomp_jax.collision.check import check_trajectory_mujoco
+from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
 from chomp_jax.data import mbm_root
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
@@ -31,16 +31,6 @@ from chomp_jax.solver.rrt import rrt_connect
 
 ROOT = Path(__file__).resolve().parents[1]
 RES = 0.005
-
-
-def densify(path: np.ndarray, resolution: float) -> np.ndarray:
-    """Split every segment so that no joint moves more than ``resolution`` (NumPy)."""
-    out = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution)))
-        t = (np.arange(1, n + 1) / n)[:, None]
-        out.append(a + t * (b - a))
-    return np.concatenate(out)
 
 
 def main() -> None:
@@ -76,7 +66,7 @@ def main() -> None:
             res, chk = jax.block_until_ready(fn(one(i), key))
             times.append(time.perf_counter() - t0)
             path = np.asarray(res.path, np.float64)
-            mj = check_trajectory_mujoco(robot, ps.world(i), densify(path, RES))
+            mj = check_trajectory_mujoco(robot, ps.world(i), densify_path(path, RES))
             ok = bool(res.found) and bool(chk.valid)
             found += bool(res.found)
             valid += ok

@@ -27,20 +27,10 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 
-from chomp_jax.collision.check import check_trajectory_mujoco  # noqa: E402
+from chomp_jax.collision.check import check_trajectory_mujoco, densify_path  # noqa: E402
 from chomp_jax.data import mbm_root  # noqa: E402
 from chomp_jax.problems.mbm import load_problem  # noqa: E402
 from chomp_jax.robots.mujoco_robot import load_robot  # noqa: E402
-
-
-def resample(traj: np.ndarray, resolution: float) -> np.ndarray:
-    """Split every segment uniformly so no joint moves more than ``resolution`` per step."""
-    out = [traj[:1]]
-    for a, b in zip(traj[:-1], traj[1:], strict=True):
-        k = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution)))
-        s = (np.arange(1, k + 1) / k)[:, None]
-        out.append(a + s * (b - a))
-    return np.concatenate(out)
 
 
 def main(argv=None) -> int:
@@ -71,7 +61,7 @@ def main(argv=None) -> int:
         traj = np.asarray(rec["trajectory"], np.float64)
         ends_ok = (np.allclose(traj[0], np.asarray(prob.start), atol=1e-6)
                    and np.allclose(traj[-1], np.asarray(prob.goal), atol=1e-6))
-        check = check_trajectory_mujoco(model, prob.world, resample(traj, args.resolution))
+        check = check_trajectory_mujoco(model, prob.world, densify_path(traj, args.resolution))
         if check["valid"] and ends_ok:
             row["confirmed"] += 1
         else:

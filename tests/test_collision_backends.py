@@ -328,3 +328,14 @@ def test_checker_infeasible_goal_table_pick_41(setup):
                      os.path.join(folder, "request0041.yaml"), setup["robot"])
     res = check_trajectory_mujoco(setup["model"], p.world, np.asarray(p.goal))
     assert not res["valid"] and res["world_min"] < 0
+
+
+def test_densify_path_meets_the_resolution_and_keeps_the_waypoints():
+    from chomp_jax.collision.check import densify_path
+
+    traj = np.array([[0.0, 0.0], [0.1, -0.02], [0.1, -0.02], [0.0, 0.3]])
+    dense = densify_path(traj, 0.005)
+    assert np.max(np.abs(np.diff(dense, axis=0))) <= 0.005 + 1e-15
+    for w in traj:
+        assert np.min(np.max(np.abs(dense - w), axis=1)) == 0.0
+    assert len(dense) == 1 + 20 + 1 + 64  # 0.1 / 0.005, one zero-length step, 0.32 / 0.005

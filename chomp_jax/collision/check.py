@@ -40,6 +40,27 @@ def _plane_quat(normal: np.ndarray) -> np.ndarray:
     return quat
 
 
+def densify_path(traj: Any, resolution: float) -> np.ndarray:
+    """Split a path's straight segments so no joint moves more than ``resolution`` per step.
+
+    Host-side NumPy, for the independent checker: every segment is split uniformly.
+
+    Args:
+      traj: (T, dof) waypoints.
+      resolution: largest per-joint step.
+
+    Returns:
+      (M, dof) float64 configurations, the waypoints included, in order.
+    """
+    traj = np.asarray(traj, dtype=np.float64)
+    out = [traj[:1]]
+    for a, b in zip(traj[:-1], traj[1:], strict=True):
+        k = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution)))
+        s = (np.arange(1, k + 1) / k)[:, None]
+        out.append(a + s * (b - a))
+    return np.concatenate(out)
+
+
 def world_geoms(world: World) -> list[dict[str, Any]]:
     """The real (unmasked) obstacles of a world as MuJoCo geom descriptions.
 
