@@ -29,6 +29,10 @@ from chomp_jax.solver import solve
 def batched_solve_fn(opts: dict[str, Any]) -> Callable[..., Any]:
     """``f(problems, planner, keys) -> Result`` vmapped over problems and keys (not jitted).
 
+    A batch of one problem is solved unbatched (and given its leading axis back): under
+    ``jax.vmap`` a ``lax.cond`` with a per-member predicate runs both branches, so the
+    global seeding stage of ``seeding="auto"`` would run in every block.
+
     Args:
       opts: static keyword options of ``solve``.
     """
@@ -37,7 +41,12 @@ def batched_solve_fn(opts: dict[str, Any]) -> Callable[..., Any]:
         return solve(problem, planner, key, **opts)
 
     def fn(problems: Any, planner: Any, keys: Any) -> Any:
-        return jax.vmap(one, in_axes=(problem_axes(problems), None, 0))(problems, planner, keys)
+        axes = problem_axes(problems)
+        if keys.shape[0] == 1:
+            single = replace(problems, world=jax.tree.map(lambda x: x[0], problems.world),
+                             start=problems.start[0], goal=problems.goal[0])
+            return jax.tree.map(lambda x: x[None], one(single, planner, keys[0]))
+        return jax.vmap(one, in_axes=(axes, None, 0))(problems, planner, keys)
 
     return fn
 
