@@ -41,12 +41,11 @@ def batched_solve_fn(opts: dict[str, Any]) -> Callable[..., Any]:
         return solve(problem, planner, key, **opts)
 
     def fn(problems: Any, planner: Any, keys: Any) -> Any:
-        axes = problem_axes(problems)
         if keys.shape[0] == 1:
             single = replace(problems, world=jax.tree.map(lambda x: x[0], problems.world),
                              start=problems.start[0], goal=problems.goal[0])
             return jax.tree.map(lambda x: x[None], one(single, planner, keys[0]))
-        return jax.vmap(one, in_axes=(axes, None, 0))(problems, planner, keys)
+        return jax.vmap(one, in_axes=(problem_axes(problems), None, 0))(problems, planner, keys)
 
     return fn
 

@@ -110,7 +110,8 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
       key: PRNG key.
       resolution: static largest per-joint step between checked configurations.
       capacity: static nodes per tree.
-      batch: static targets per tree and iteration.
+      batch: static half the targets of one iteration (the smaller tree extends toward
+        ``2 * batch`` targets).
       step: static largest joint move of one extension (rad or world units).
       bias: static probability that a target is a node of the other tree.
       local_fraction: static probability that a target is a random node of the tree itself,
@@ -140,18 +141,18 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         d = jnp.sum((x[:, None, :] - tree_nodes[None]) ** 2, axis=-1)  # (B, C)
         return jnp.argmin(jnp.where(slot[None] < count, d, jnp.inf), axis=1)
 
-    half_batch = batch
+    num_targets = 2 * batch
 
     def extend(tree_nodes, parent, count, other_nodes, other_count, k):
         k_u, k_b, k_o, k_s, k_n = jax.random.split(k, 5)
-        batch = 2 * half_batch
-        uniform = lo + jax.random.uniform(k_u, (batch, dof), dtype) * (hi - lo)
-        other = other_nodes[jax.random.randint(k_o, (batch,), 0, other_count)]
+        uniform = lo + jax.random.uniform(k_u, (num_targets, dof), dtype) * (hi - lo)
+        other = other_nodes[jax.random.randint(k_o, (num_targets,), 0, other_count)]
         # Local exploration: a random node of this tree moved by up to ~2 steps per joint;
         # it grows a tree along a narrow passage, where far uniform targets are blocked.
-        own = tree_nodes[jax.random.randint(k_s, (batch,), 0, count)]
-        local = jnp.clip(own + 2.0 * step * jax.random.normal(k_n, (batch, dof), dtype), lo, hi)
-        u = jax.random.uniform(k_b, (batch, 1))
+        own = tree_nodes[jax.random.randint(k_s, (num_targets,), 0, count)]
+        local = jnp.clip(own + 2.0 * step * jax.random.normal(k_n, (num_targets, dof), dtype),
+                         lo, hi)
+        u = jax.random.uniform(k_b, (num_targets, 1))
         target = jnp.where(u < bias, other, jnp.where(u < bias + local_fraction, local,
                                                        uniform))
         near = nearest(tree_nodes, count, target)
@@ -171,11 +172,10 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         # The smaller tree grows (as RRT-Connect swaps its trees), by two batches at once: a
         # tree rooted in a narrow passage (a goal inside a cage) gets the samples it needs.
         t = jnp.argmin(s.count)
-        key, k0, k1 = jax.random.split(s.key, 3)
+        key, k_ext = jax.random.split(s.key, 3)[:2]
         other_nodes, other_count = s.nodes[1 - t], s.count[1 - t]
-        del k1
         n, p, c, cand_x, cand_pos = extend(s.nodes[t], s.parent[t], s.count[t], other_nodes,
-                                           other_count, k0)
+                                           other_count, k_ext)
         other_near = nearest(other_nodes, other_count, cand_x)
         other_x = other_nodes[other_near]
         gap = jnp.max(jnp.abs(other_x - cand_x), axis=-1)

@@ -11,6 +11,18 @@ from chomp_jax.linalg import sample_banded
 from chomp_jax.trajectory import straight_line, via_point_seed
 
 
+def smooth_noise(metric, key, num_seeds: int, dof: int, scale, dtype) -> jax.Array:
+    """(S, T, dof) draws of N(0, K⁻¹) on the interior waypoints, zero at the endpoints.
+
+    Normalised by the largest marginal std of N(0, K⁻¹), sqrt(max_t (K⁻¹)_tt), so that
+    ``scale`` is the largest marginal deviation.
+    """
+    eps = sample_banded(metric.chol, key, (num_seeds,), num_cols=dof)
+    eps = eps * (scale / jnp.sqrt(jnp.max(jnp.diagonal(metric.kinv))))
+    pad = jnp.zeros((num_seeds, 1, dof), dtype)
+    return jnp.concatenate([pad, eps, pad], axis=1)
+
+
 def make_seeds(problem: Any, metric, key, num_seeds: int, num_waypoints: int, seed_noise,
                include_line: bool = True):
     """Initial trajectories: the straight line, via-point seeds and smooth perturbations.
@@ -45,11 +57,7 @@ def make_seeds(problem: Any, metric, key, num_seeds: int, num_waypoints: int, se
     mix = jax.random.uniform(k_mix, (num_seeds, 1), line.dtype, 0.25, 1.0)
     via = mid + mix * (box - mid)
     via_seeds = jax.vmap(lambda v: via_point_seed(start, goal, v, num_waypoints))(via)
-    eps = sample_banded(metric.chol, k_noise, (num_seeds,), num_cols=dof)
-    # Normalise by the largest marginal std of N(0, K⁻¹), sqrt(max_t (K⁻¹)_tt).
-    eps = eps * (seed_noise / jnp.sqrt(jnp.max(jnp.diagonal(metric.kinv))))
-    pad = jnp.zeros((num_seeds, 1, dof), line.dtype)
-    noise_seeds = line + jnp.concatenate([pad, eps, pad], axis=1)
+    noise_seeds = line + smooth_noise(metric, k_noise, num_seeds, dof, seed_noise, line.dtype)
     idx = jnp.arange(num_seeds)[:, None, None]
     seeds = jnp.where(idx % 2 == 1, via_seeds, noise_seeds)
     if include_line:
@@ -68,10 +76,6 @@ def seeds_along(traj: jax.Array, problem: Any, metric, key, num_seeds: int, scal
     Returns:
       (S, T, dof) trajectories, endpoints exactly equal to start and goal.
     """
-    dof = traj.shape[1]
-    eps = sample_banded(metric.chol, key, (num_seeds,), num_cols=dof)
-    eps = eps * (scale / jnp.sqrt(jnp.max(jnp.diagonal(metric.kinv))))
-    pad = jnp.zeros((num_seeds, 1, dof), traj.dtype)
-    seeds = traj + jnp.concatenate([pad, eps, pad], axis=1)
+    seeds = traj + smooth_noise(metric, key, num_seeds, traj.shape[1], scale, traj.dtype)
     seeds = jnp.where(jnp.arange(num_seeds)[:, None, None] == 0, traj, seeds)
     return jnp.clip(seeds, problem.robot.lower, problem.robot.upper)

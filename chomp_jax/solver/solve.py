@@ -232,12 +232,11 @@ def solve(
 
     def restart_globally(s: LoopState) -> LoopState:
         found, along, traj, check = global_seeds(s.block)
-        fresh = LoopState(
-            block=s.block, states=init(along), done=jnp.zeros(num_seeds, bool),
-            nonfinite=jnp.zeros(num_seeds, bool), check=s.check, candidate=s.candidate,
-            iterations=s.iterations, history=s.history, key=s.key,
-            stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=jnp.asarray(True),
-            fallback=traj, fallback_check=check, restart_block=s.block)
+        fresh = s._replace(
+            states=init(along), done=jnp.zeros(num_seeds, bool),
+            nonfinite=jnp.zeros(num_seeds, bool), stall=jnp.zeros(num_seeds, jnp.int32),
+            global_seeded=jnp.asarray(True), fallback=traj, fallback_check=check,
+            restart_block=s.block)
         return jax.tree_util.tree_map(lambda a, b: jnp.where(found, a, b), fresh, s)
 
     def one_iteration(s: LoopState, it) -> tuple[LoopState, None]:
