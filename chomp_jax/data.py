@@ -54,3 +54,25 @@ def mbm_root() -> Path:
             f"{root} does not exist: set {ENV_VAR} to the folder that holds 'motionbenchmaker/'"
         )
     return root
+
+
+class InputError(ValueError):
+    """Bad content of a user's data file (robot, scene or request file).
+
+    The message is one line: ``FILE: WHERE: what is wrong``.
+
+    Attributes:
+      file: the file (or folder), or None.
+      where: the object, key or field inside it (e.g. ``collision object 'box_1'``), or
+        None.
+      message: what is wrong.
+
+    """
+
+    def __init__(self, message: str, *, file: str | os.PathLike[str] | None = None,
+                 where: str | None = None):
+        self.file = None if file is None else os.fspath(file)
+        self.where = where
+        self.message = message
+        parts = [p for p in (self.file, where, message) if p]
+        super().__init__(": ".join(parts))

@@ -10,9 +10,19 @@ Commands:
     ``metadata.json`` and, for a 2-D grid, ``sweep_heatmap.png``.
   * ``chomp-jax schema``: print every config key with its default (Markdown).
 
-A config error (unknown key, wrong type, missing file) exits with status 2 before anything
-is compiled. The batch axis (problems x seeds, or combinations) is sharded over every JAX
-device (``chomp_jax.runtime.parallel``).
+Options of ``run`` and ``sweep``: ``--overwrite`` (replace the results of an earlier run in
+``--out``; only the files the command writes are removed), ``--resume`` (``run`` only:
+continue an interrupted run, skipping the problems recorded with the same config),
+``--debug`` (show the Python traceback of an input error).
+
+A bad input is one line on stderr naming the file, the key or object and what is wrong, with
+exit status 2, before anything is compiled: a config error (unknown key, wrong type, missing
+file), a bad robot folder or URDF, an output folder that is not empty (without ``--resume``
+or ``--overwrite``) or not writable. In a multi-problem run a bad scene or request file
+only ends that problem (status ``invalid_input`` in ``results.jsonl`` and ``summary.md``);
+the run exits 2 only when no problem could be planned. SIGINT / SIGTERM keep the results
+streamed so far and exit with 128 + the signal number. The batch axis (problems x seeds, or
+combinations) is sharded over every JAX device (``chomp_jax.runtime.parallel``).
 """
 
 from __future__ import annotations
@@ -25,10 +35,18 @@ from collections.abc import Sequence
 import jax
 
 from chomp_jax.app.config import ConfigError, load_config, schema_doc
+from chomp_jax.app.output import OutputError
+from chomp_jax.data import InputError
 from chomp_jax.runtime import enable_persistent_cache
 
 EXIT_CONFIG = 2
-"""Exit status of a config (or input validation) error."""
+"""Exit status of a config, data-file, output-folder or input validation error."""
+
+EXIT_INTERRUPTED = 130
+"""Exit status after Ctrl-C before anything was written (128 + SIGINT)."""
+
+INPUT_ERRORS = (ConfigError, InputError, OutputError)
+"""Errors of user input: one line on stderr, exit status ``EXIT_CONFIG``."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,7 +63,18 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override a config key, e.g. --set planners.chomp.step_size=0.2 "
                             "(value parsed as YAML, type-checked); repeatable")
         p.add_argument("--out", default=None, metavar="DIR",
-                       help="output folder (overrides the config's `out`)")
+                       help="output folder (overrides the config's `out`); an existing "
+                            "folder must be empty unless --resume or --overwrite is given")
+        group = p.add_mutually_exclusive_group()
+        if name == "run":
+            group.add_argument("--resume", action="store_true",
+                               help="continue the run recorded in --out: problems already "
+                                    "recorded with the same config are skipped")
+        group.add_argument("--overwrite", action="store_true",
+                           help="replace the results of an earlier run in --out (removes "
+                                "only the files this command writes)")
+        p.add_argument("--debug", action="store_true",
+                       help="show the Python traceback of an input error")
     sub.add_parser("schema", help="print every config key and its default (Markdown)")
     return parser
 
@@ -57,7 +86,8 @@ def main(argv: Sequence[str] | None = None) -> int:
       argv: arguments without the program name (default: ``sys.argv[1:]``).
 
     Returns:
-      The exit status: 0 on success, 2 on a config or input error.
+      The exit status: 0 on success, 2 on a config or input error (or when no problem
+      could be planned), 128 + signal number when interrupted.
 
     """
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -65,6 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "schema":
         print(schema_doc())
         return 0
+    debug = args.debug
     try:
         cfg = load_config(args.config, args.overrides)
         if args.out is not None:
@@ -73,6 +104,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError("`chomp-jax sweep` needs a non-empty sweep.grid",
                               key="sweep.grid", file=cfg.source)
     except ConfigError as e:
+        if debug:
+            raise
         print(f"chomp-jax: error: {e}", file=sys.stderr)
         return EXIT_CONFIG
     # The commands load robots through MuJoCo (whose import prints to stdout): only once the
@@ -82,12 +115,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     # Before anything compiles: JAX decides at a process's first compilation whether to use it.
     enable_persistent_cache()
     command = commands.run_command if args.command == "run" else commands.sweep_command
+    mode = "resume" if getattr(args, "resume", False) else \
+        "overwrite" if args.overwrite else "new"
     try:
         with jax.enable_x64(cfg.x64):
-            return command(cfg, ["chomp-jax", *argv])
-    except ConfigError as e:
+            return command(cfg, ["chomp-jax", *argv], mode=mode)
+    except INPUT_ERRORS as e:
+        if debug:
+            raise
         print(f"chomp-jax: error: {e}", file=sys.stderr)
         return EXIT_CONFIG
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print("chomp-jax: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

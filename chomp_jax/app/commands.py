@@ -8,12 +8,17 @@ results files, the Markdown summary, metadata and plots (``report``, ``plots``).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import os
+import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import yaml
 
 from chomp_jax import _xla, runtime
 from chomp_jax.app import plots, report
@@ -28,12 +33,104 @@ from chomp_jax.app.config import (
     problem_factories,
     scene_folders,
 )
+from chomp_jax.app.inputs import load_robot_files
+from chomp_jax.app.output import (
+    RUN_FILES,
+    SWEEP_FILES,
+    OutputError,
+    RunInterrupted,
+    check_out_dir,
+    create_out_dir,
+    remove_files,
+    signals_interrupt,
+)
 from chomp_jax.app.progress import Progress
 from chomp_jax.collision import get_backend
-from chomp_jax.problems.mbm import load_scene_folder
-from chomp_jax.robots.mujoco_robot import load_robot
-from chomp_jax.solver import STATUS_NAMES, validate_inputs
+from chomp_jax.data import InputError
+from chomp_jax.problems.mbm import scene_entries
+from chomp_jax.solver import STATUS_NAMES
 from chomp_jax.solver.solve import SEEDING
+from chomp_jax.solver.validate import validate_options, validate_planner, validate_problem
+
+EXIT_INPUT = 2
+"""Exit status of a run in which no problem could be planned (bad input everywhere)."""
+
+
+@dataclass
+class LoadedProblems:
+    """The problems of a config: the ones that can be planned, and why the others cannot.
+
+    Attributes:
+      names: every problem id, in config order (scene folder, then number).
+      valid: the ``ProblemSet`` of the problems that can be planned (None: none).
+      index: (M,) position in ``names`` of each problem of ``valid`` (its PRNG key is
+        ``problem_keys(seed, len(names))[index]``, whatever fails beside it).
+      failures: position in ``names`` -> one-line message (file, object or field, what is
+        wrong) of each problem that cannot be planned.
+      joint_names: the robot's joint names.
+    """
+
+    names: tuple[str, ...]
+    valid: runtime.ProblemSet | None
+    index: np.ndarray
+    failures: dict[int, str]
+    joint_names: tuple[str, ...]
+
+
+def load_problems(cfg: Config) -> LoadedProblems:
+    """Build (or load) the config's problems; a bad problem is kept aside with its message.
+
+    For ``mbm``, every (scene, request) pair is loaded (``scene_entries``) and checked with
+    ``validate_problem`` (endpoints within the joint limits, finite values, obstacle
+    sizes); a malformed file or a bad value makes that problem a failure naming the file,
+    and the others are planned. A robot that cannot be loaded is an error of the whole run.
+
+    Args:
+      cfg: the validated config.
+
+    Returns:
+      ``LoadedProblems``.
+
+    Raises:
+      InputError: the robot files are bad, or a scene folder has no scenes.
+      ConfigError: a built-in problem fails validation.
+    """
+    kind = cfg.problems.kind
+    entries: list[tuple[str, Any, str | None, str]] = []  # (name, problem, error, file)
+    if kind == "mbm":
+        robot = load_robot_files(cfg.robot.path or default_robot_path(cfg.problems.path))[0]
+        for folder in scene_folders(cfg.problems.path):
+            for e in scene_entries(folder, robot, limit=cfg.problems.limit):
+                err = None if e.error is None else str(e.error)
+                entries.append((e.name, e.problem, err, str(e.request)))
+    else:
+        problem = problem_factories()[kind](**cfg.problems.options)
+        try:
+            validate_problem(problem)
+        except ValueError as e:
+            raise ConfigError(f"the built-in problem is invalid: {e}",
+                              key="problems.options" if cfg.problems.options else
+                              "problems.kind", file=cfg.source) from None
+        robot = problem.robot
+        entries.append((problem.name, problem, None, ""))
+    valid, index, failures = [], [], {}
+    for i, (_name, problem, err, file) in enumerate(entries):
+        if err is None:
+            try:
+                validate_problem(problem)
+            except ValueError as e:
+                err = str(InputError(str(e), file=file))
+        if err is None:
+            valid.append(problem)
+            index.append(i)
+        else:
+            failures[i] = err
+    return LoadedProblems(
+        names=tuple(e[0] for e in entries),
+        valid=runtime.ProblemSet.from_problems(valid) if valid else None,
+        index=np.asarray(index, dtype=np.int64),
+        failures=failures,
+        joint_names=tuple(robot.joint_names))
 
 
 def build_problems(cfg: Config) -> runtime.ProblemSet:
@@ -45,17 +142,14 @@ def build_problems(cfg: Config) -> runtime.ProblemSet:
     Returns:
       The ``ProblemSet``: the built-in problem of ``problems.kind`` (with
       ``problems.options``), or every MotionBenchMaker problem under ``problems.path``.
+
+    Raises:
+      InputError: any problem cannot be loaded or is invalid (the first one is named).
     """
-    kind = cfg.problems.kind
-    if kind == "mbm":
-        loaded = load_robot(cfg.robot.path or default_robot_path(cfg.problems.path))
-        robot = loaded[0] if isinstance(loaded, tuple) else loaded
-        problems = []
-        for folder in scene_folders(cfg.problems.path):
-            problems += list(load_scene_folder(folder, robot, limit=cfg.problems.limit))
-    else:
-        problems = [problem_factories()[kind](**cfg.problems.options)]
-    return runtime.ProblemSet.from_problems(problems)
+    loaded = load_problems(cfg)
+    if loaded.failures:
+        raise InputError(next(iter(loaded.failures.values())))
+    return loaded.valid
 
 
 def solve_kwargs(cfg: Config) -> dict[str, Any]:
@@ -69,22 +163,23 @@ def uses_mjx(problems: runtime.ProblemSet, opts: dict[str, Any]) -> bool:
     return _xla.uses_mjx(problems.stacked, get_backend(opts["backend"]).name)
 
 
-def _validate(problems: runtime.ProblemSet, planner: Any, pc: PlannerConfig,
-              cfg: Config) -> None:
-    """Raise ``ConfigError`` for input the core rejects (before anything is compiled)."""
+def _validate_config(built: Sequence[tuple[PlannerConfig, Any]], cfg: Config) -> None:
+    """Raise ``ConfigError`` for planners and options the core rejects (nothing compiled)."""
     seeding = cfg.solve_options.get("seeding", "local")
     if seeding not in SEEDING:
         raise ConfigError(f"must be one of {', '.join(map(repr, SEEDING))}; got {seeding!r}",
                           key="solve_options.seeding", file=cfg.source)
     try:
-        validate_inputs(problems.stacked, planner, cfg.num_waypoints, cfg.num_seeds)
-    except (TypeError, ValueError) as e:
-        raise ConfigError(str(e), key=f"planners.{pc.label}", file=cfg.source) from None
-
-
-def _out_dir(cfg: Config) -> str:
-    os.makedirs(cfg.out, exist_ok=True)
-    return cfg.out
+        validate_options(cfg.num_waypoints, cfg.num_seeds, **cfg.solve_options)
+    except ValueError as e:
+        name = str(e).split()[0]
+        key = f"solve_options.{name}" if name in cfg.solve_options else name
+        raise ConfigError(str(e), key=key, file=cfg.source) from None
+    for pc, planner in built:
+        try:
+            validate_planner(planner)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(str(e), key=f"planners.{pc.label}", file=cfg.source) from None
 
 
 def _is_2d(problems: runtime.ProblemSet) -> bool:
@@ -92,105 +187,314 @@ def _is_2d(problems: runtime.ProblemSet) -> bool:
     return problems.robot.name == "point2d"
 
 
-def run_command(cfg: Config, argv: Sequence[str]) -> int:
-    """``chomp-jax run``: solve, write the results files and plots, print the summary.
+def config_hash(cfg: Config) -> str:
+    """A short hash of the resolved config without ``out`` (recorded in every result).
+
+    ``--resume`` skips the results recorded with the same hash and refuses a folder holding
+    results of another config.
+    """
+    d = config_to_dict(cfg)
+    d.pop("out", None)
+    text = json.dumps(d, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(d, dict):
+        out: dict[str, Any] = {}
+        for k, v in d.items():
+            out.update(_flat(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    if isinstance(d, list) and d and all(isinstance(x, dict) for x in d):
+        out = {}
+        for i, v in enumerate(d):
+            out.update(_flat(v, f"{prefix}.{i}"))
+        return out
+    return {prefix: d}
+
+
+def _resume_records(cfg: Config, out_dir: str, digest: str) -> list[dict[str, Any]]:
+    """The results recorded in ``out_dir`` by a run of the same config (for ``--resume``).
+
+    Raises:
+      OutputError: the folder holds results of another config (the differing keys are
+        named when its ``config.yaml`` is readable).
+    """
+    path = os.path.join(out_dir, "results.jsonl")
+    if not os.path.isfile(path):
+        return []
+    records = report.read_jsonl(path, tolerant=True)
+    other = sorted({str(r.get("config_hash")) for r in records} - {digest})
+    if not other:
+        return records
+    detail = ""
+    try:
+        with open(os.path.join(out_dir, "config.yaml"), encoding="utf-8") as fh:
+            old = _flat(yaml.safe_load(fh))
+        new = _flat(config_to_dict(cfg))
+        keys = sorted(k for k in set(old) | set(new) if k != "out" and old.get(k) != new.get(k))
+        if keys:
+            detail = f" (keys that differ: {', '.join(keys[:6])}{', ...' if len(keys) > 6 else ''})"
+    except (OSError, yaml.YAMLError):
+        pass
+    raise OutputError(f"--resume: {path} holds results of another config{detail}; resume "
+                      "with the same config and --set options, or use --overwrite")
+
+
+def _print_failures(failures: dict[int, str], names: Sequence[str], level: str,
+                    limit: int = 20) -> None:
+    items = sorted(failures.items())
+    for i, msg in items[:limit]:
+        print(f"chomp-jax: {level}: problem {names[i]}: {msg}", file=sys.stderr)
+    if len(items) > limit:
+        print(f"chomp-jax: {level}: ... and {len(items) - limit} more problem(s) with bad "
+              "input (listed in summary.md)", file=sys.stderr)
+
+
+def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
+    """``chomp-jax run``: solve, stream ``results.jsonl``, write the summary and plots.
+
+    Each finished compiled call (one problem with ``batch_size`` 1) is appended to
+    ``results.jsonl`` and flushed at once. On SIGINT or SIGTERM the results so far are kept
+    and ``summary.md`` and ``metadata.json`` are written, marked interrupted; ``mode
+    "resume"`` then skips the problems already recorded with the same config (the final
+    files are as if the run had gone in one go). A problem with bad input ends as an
+    ``invalid_input`` record naming its file, and the others are planned.
 
     Args:
       cfg: the validated config.
       argv: the command line (recorded in ``metadata.json``).
+      mode: ``"new"`` (refuse a non-empty folder), ``"resume"`` or ``"overwrite"``.
 
     Returns:
-      The exit status.
+      The exit status: 0 when the run completed (even with some problems of bad input),
+      2 when no problem could be planned, 128 + signal number when interrupted.
+
+    Raises:
+      ConfigError: a planner or option the core rejects.
+      InputError: bad robot files.
+      OutputError: the output folder cannot be used.
 
     """
     t_start = time.perf_counter()
-    problems = build_problems(cfg)
     built = [(pc, build_planner(pc)) for pc in cfg.planners]
-    for pc, planner in built:
-        _validate(problems, planner, pc, cfg)
-    mesh = runtime.device_mesh()
-    keys = runtime.problem_keys(cfg.seed, len(problems))
-    opts = solve_kwargs(cfg)
-    n = len(problems)
-    calls = runtime.num_calls(n, cfg.batch_size, mesh)
-    records: list[dict[str, Any]] = []
-    timings: dict[str, Any] = {}
-    compile_total = 0.0
-    names = STATUS_NAMES
-    with Progress(calls * len(built), "solving") as bar:
-        for pc, planner in built:
-            bar.update(0, label=pc.label)
-            out = runtime.solve_batched(problems, planner, keys, opts,
-                                        batch_size=cfg.batch_size, mesh=mesh, progress=bar,
-                                        warmup=cfg.warmup)
-            compile_total += out.compile_time_s
-            world_d, self_d = runtime.waypoint_clearance(problems, out.result.trajectory,
-                                                         mjx=uses_mjx(problems, opts))
-            has_self = problems.robot.self_pairs.shape[0] > 0
-            records += report.result_records(
-                out.result, problems.names, planner=pc.name, label=pc.label,
-                joint_names=problems.robot.joint_names, solve_time_s=out.solve_time_s,
-                status_names=names,
-                extra={"batch_size": [out.call_size] * n,
-                       "waypoint_clearance": list(np.minimum(world_d, self_d)),
-                       "waypoint_world_distance": list(world_d),
-                       "waypoint_self_distance": list(self_d) if has_self else [None] * n})
-            timings[pc.label] = {"compile_time_s": out.compile_time_s,
-                                 "call_times_s": out.call_times_s,
-                                 "problems_per_call": out.call_size,
-                                 "solve_time_total_s": float(np.sum(out.call_times_s))}
-    out_dir = _out_dir(cfg)
-    report.write_jsonl(os.path.join(out_dir, "results.jsonl"), records)
-    rows = report.summarize(records)
-    notes = [
-        f"config: `{cfg.source}`; {n} problem(s) x {len(built)} planner(s); "
-        f"{cfg.num_seeds} seeds; T = {cfg.num_waypoints}; backend `{cfg.backend}`; "
-        f"seed {cfg.seed}; {mesh.size} device(s).",
-        "Times are wall times after compilation; with several problems per compiled call, "
-        "each problem is charged its call's time divided by the problems in the call.",
-        "Costs are each planner's own objective (not comparable across planners or weights); "
-        "length is the joint-space path length, ∫‖q''‖² the integrated squared "
-        "acceleration (time 0..1), both planner-independent.",
-        f"Compile time (all planners): {compile_total:.2f} s.",
-    ]
-    with open(os.path.join(out_dir, "summary.md"), "w", encoding="utf-8") as fh:
-        fh.write(report.summary_markdown(rows, title=f"chomp-jax run: {cfg.source}",
-                                         notes=notes))
-    pngs = [plots.plot_convergence(records, os.path.join(out_dir, "convergence.png"))]
-    if _is_2d(problems):
-        worlds = {name: problems.world(i) for i, name in enumerate(problems.names)}
-        pngs.append(plots.plot_trajectories_2d(records, worlds,
-                                               os.path.join(out_dir, "trajectories.png")))
-    else:
-        pngs.append(plots.plot_clearance(records, os.path.join(out_dir, "clearance.png")))
-    if problems.robot.name.startswith("planar"):
-        worlds = {name: problems.world(i) for i, name in enumerate(problems.names)}
-        pngs.append(plots.plot_arm_2d(records, worlds, runtime.arm_centers(problems, records),
-                                      os.path.join(out_dir, "arm.png")))
+    _validate_config(built, cfg)
+    out_dir = cfg.out
+    check_out_dir(out_dir, mode)
+    digest = config_hash(cfg)
+    previous = _resume_records(cfg, out_dir, digest) if mode == "resume" else []
+
+    loaded = load_problems(cfg)
+    names = loaded.names
+    n_all = len(names)
+    if loaded.valid is None:
+        if n_all == 1:
+            print(f"chomp-jax: error: {loaded.failures[0]}", file=sys.stderr)
+        else:
+            _print_failures(loaded.failures, names, "error")
+            print(f"chomp-jax: error: nothing to plan: all {n_all} problems have bad input",
+                  file=sys.stderr)
+        return EXIT_INPUT
+    _print_failures(loaded.failures, names, "warning")
+    problems = loaded.valid
+    position = {name: i for i, name in enumerate(names)}
+
+    create_out_dir(out_dir)
+    if mode == "overwrite":
+        remove_files(out_dir, RUN_FILES)
+    written: list[str] = []
+    labels = [pc.label for pc, _ in built]
+    kept: dict[tuple[str, str], dict[str, Any]] = {}
+    for rec in previous:
+        key = (rec.get("label"), rec.get("problem"))
+        if rec.get("status") != report.INVALID_INPUT and key[0] in labels and \
+                key[1] in position and position[key[1]] not in loaded.failures:
+            kept[key] = rec
+    results_path = os.path.join(out_dir, "results.jsonl")
+    report.write_jsonl(results_path, list(kept.values()))
+    written.append("results.jsonl")
     with open(os.path.join(out_dir, "config.yaml"), "w", encoding="utf-8") as fh:
         fh.write(dump_config(cfg))
-    wall = time.perf_counter() - t_start
-    meta = report.run_metadata(
-        config_to_dict(cfg), command=argv, compile_time_s=compile_total, wall_time_s=wall,
-        extra={"config_file": cfg.source, "x64": cfg.x64, "num_problems": n,
-               "num_devices": mesh.size, "planners": timings,
-               "files": sorted(os.listdir(out_dir))})
-    report.write_json(os.path.join(out_dir, "metadata.json"), meta)
+    written.append("config.yaml")
+    prev_meta = _read_json(os.path.join(out_dir, "metadata.json")) if mode == "resume" else {}
+    sessions = list(prev_meta.get("sessions") or [])
+
+    mesh = runtime.device_mesh()
+    all_keys = runtime.problem_keys(cfg.seed, n_all)
+    keys = all_keys[loaded.index]
+    opts = solve_kwargs(cfg)
+    mjx = uses_mjx(problems, opts)
+    has_self = problems.robot.self_pairs.shape[0] > 0
+    todo = {pc.label: [j for j, name in enumerate(problems.names) if (pc.label, name) not in kept]
+            for pc, _ in built}
+    calls = sum(runtime.num_calls(len(t), cfg.batch_size, mesh) for t in todo.values() if t)
+    new: list[dict[str, Any]] = []
+    timings: dict[str, Any] = {}
+    compile_total = 0.0
+    interrupted: RunInterrupted | None = None
+
+    def meta(status: str, records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+        wall = time.perf_counter() - t_start
+        session = {"status": status, "mode": mode, "wall_time_s": wall,
+                   "compile_time_s": compile_total, "results_written": len(new)}
+        return report.run_metadata(
+            config_to_dict(cfg), command=argv, compile_time_s=compile_total, wall_time_s=wall,
+            extra={"status": status, "config_file": cfg.source, "config_hash": digest,
+                   "x64": cfg.x64, "num_problems": n_all,
+                   "num_invalid_problems": len(loaded.failures), "num_devices": mesh.size,
+                   "planners": timings,
+                   "results": {lab: sum(r.get("label") == lab for r in records)
+                               for lab in labels},
+                   "results_expected": n_all * len(labels),
+                   "sessions": [*sessions, session],
+                   "files": sorted(set(written) | {"metadata.json"})})
+
+    report.write_json(os.path.join(out_dir, "metadata.json"),
+                      meta("running", list(kept.values())))
+    written.append("metadata.json")
+
+    with signals_interrupt() as guard, report.JsonlAppender(results_path) as sink:
+        try:
+            invalid = [report.invalid_record(names[i], planner=pc.name, label=pc.label,
+                                             joint_names=loaded.joint_names, error=msg)
+                       for pc, _ in built for i, msg in sorted(loaded.failures.items())]
+            for rec in invalid:
+                rec["config_hash"] = digest
+            sink.write(invalid)
+            new += invalid
+            with Progress(calls, "solving") as bar:
+                for pc, planner in built:
+                    idx = np.asarray(todo[pc.label], dtype=np.int64)
+                    if idx.size == 0:
+                        continue
+                    bar.update(0, label=pc.label)
+                    sub = problems if idx.size == len(problems) else problems.subset(idx)
+
+                    def on_chunk(chunk: runtime.Chunk, pc: PlannerConfig = pc,
+                                 idx: np.ndarray = idx) -> None:
+                        part = idx[chunk.start:chunk.start + chunk.real]
+                        world_d, self_d = runtime.waypoint_clearance(
+                            problems, chunk.result.trajectory, mjx=mjx, indices=part,
+                            size=chunk.call_size)
+                        m = part.size
+                        recs = report.result_records(
+                            chunk.result, [problems.names[j] for j in part], planner=pc.name,
+                            label=pc.label, joint_names=problems.robot.joint_names,
+                            solve_time_s=[chunk.call_time_s / m] * m, status_names=STATUS_NAMES,
+                            extra={"batch_size": [chunk.call_size] * m,
+                                   "waypoint_clearance": list(np.minimum(world_d, self_d)),
+                                   "waypoint_world_distance": list(world_d),
+                                   "waypoint_self_distance": (list(self_d) if has_self
+                                                              else [None] * m),
+                                   "config_hash": [digest] * m})
+                        sink.write(recs)
+                        new.extend(recs)
+
+                    out = runtime.solve_batched(sub, planner, keys[idx], opts,
+                                                batch_size=cfg.batch_size, mesh=mesh,
+                                                progress=bar, warmup=cfg.warmup,
+                                                on_chunk=on_chunk)
+                    compile_total += out.compile_time_s
+                    timings[pc.label] = {"compile_time_s": out.compile_time_s,
+                                         "call_times_s": out.call_times_s,
+                                         "problems_per_call": out.call_size,
+                                         "problems_solved": int(idx.size),
+                                         "solve_time_total_s": float(np.sum(out.call_times_s))}
+        except RunInterrupted as e:
+            interrupted = e
+        guard.armed = False  # from here on a signal waits for the files to be written
+
+        # Every (planner, problem) in config order: as if the run had gone in one go.
+        by_key = {**kept, **{(r["label"], r["problem"]): r for r in new}}
+        records = [by_key[(lab, name)] for lab in labels for name in names
+                   if (lab, name) in by_key]
+        rows = report.summarize(records)
+        status_order = (*STATUS_NAMES, report.INVALID_INPUT)
+        notes = [
+            f"config: `{cfg.source}`; {n_all} problem(s) x {len(built)} planner(s); "
+            f"{cfg.num_seeds} seeds; T = {cfg.num_waypoints}; backend `{cfg.backend}`; "
+            f"seed {cfg.seed}; {mesh.size} device(s).",
+            "Times are wall times after compilation; with several problems per compiled call, "
+            "each problem is charged its call's time divided by the problems in the call.",
+            "Costs are each planner's own objective (not comparable across planners or "
+            "weights); length is the joint-space path length, ∫‖q''‖² the integrated squared "
+            "acceleration (time 0..1), both planner-independent.",
+            f"Compile time (all planners): {compile_total:.2f} s.",
+        ]
+        if loaded.failures:
+            notes.append(f"{len(loaded.failures)} problem(s) with bad input were not planned "
+                         "(status `invalid_input`, listed below with the file and field).")
+        if len(kept):
+            notes.append(f"Resumed: {len(kept)} result(s) were recorded by an earlier, "
+                         "interrupted run of this config.")
+        banner = None
+        if interrupted is not None:
+            banner = (f"**Interrupted** ({interrupted.name}) with {len(records)} of "
+                      f"{n_all * len(labels)} (problem, planner) results recorded. Continue "
+                      f"with `chomp-jax run {cfg.source} --out {out_dir} --resume` (and the "
+                      "same --set options).")
+        else:
+            report.write_jsonl(results_path, records)
+        with open(os.path.join(out_dir, "summary.md"), "w", encoding="utf-8") as fh:
+            fh.write(report.summary_markdown(rows, title=f"chomp-jax run: {cfg.source}",
+                                             notes=notes, records=records,
+                                             status_names=status_order, banner=banner))
+        written.append("summary.md")
+        if interrupted is not None:
+            report.write_json(os.path.join(out_dir, "metadata.json"),
+                              meta("interrupted", records))
+            print(f"chomp-jax: interrupted ({interrupted.name}): {len(records)} of "
+                  f"{n_all * len(labels)} results recorded in {out_dir}/; continue with "
+                  f"--resume", file=sys.stderr)
+            return interrupted.exit_status
+
+        solved = [r for r in records if r.get("trajectory") is not None]
+        pngs = [plots.plot_convergence(solved, os.path.join(out_dir, "convergence.png"))]
+        if _is_2d(problems):
+            worlds = {name: problems.world(i) for i, name in enumerate(problems.names)}
+            pngs.append(plots.plot_trajectories_2d(solved, worlds,
+                                                   os.path.join(out_dir, "trajectories.png")))
+        else:
+            pngs.append(plots.plot_clearance(solved, os.path.join(out_dir, "clearance.png")))
+        if problems.robot.name.startswith("planar"):
+            worlds = {name: problems.world(i) for i, name in enumerate(problems.names)}
+            pngs.append(plots.plot_arm_2d(solved, worlds,
+                                          runtime.arm_centers(problems, solved),
+                                          os.path.join(out_dir, "arm.png")))
+        written += [os.path.basename(p) for p in pngs]
+        report.write_json(os.path.join(out_dir, "metadata.json"), meta("complete", records))
+    if guard.exit_status() is not None:
+        return guard.exit_status()
     print(report.format_table(rows))
     print(f"\nwrote {out_dir}/: results.jsonl summary.md metadata.json config.yaml "
           + " ".join(os.path.basename(p) for p in pngs))
     return 0
 
 
-def sweep_command(cfg: Config, argv: Sequence[str]) -> int:
+def _read_json(path: str) -> dict[str, Any]:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
     """``chomp-jax sweep``: the grid as one compiled vmapped call; table, CSV, heatmap.
 
     Args:
       cfg: the validated config (with a non-empty ``sweep.grid``).
       argv: the command line (recorded in ``metadata.json``).
+      mode: ``"new"`` (refuse a non-empty output folder) or ``"overwrite"``.
 
     Returns:
       The exit status.
+
+    Raises:
+      ConfigError: a planner or option the core rejects.
+      InputError: a bad robot, scene or request file (a sweep needs every problem).
+      OutputError: the output folder cannot be used.
 
     """
     t_start = time.perf_counter()
@@ -201,9 +505,13 @@ def sweep_command(cfg: Config, argv: Sequence[str]) -> int:
     pc = cfg.planner(sw.planner)
     pcs = [dataclasses.replace(pc, params={**pc.params, **combo}) for combo in combos]
     planners = [build_planner(p) for p in pcs]
+    _validate_config(list(zip(pcs, planners, strict=True)), cfg)
+    check_out_dir(cfg.out, mode)
     problems = build_problems(cfg)
-    for p, planner in zip(pcs, planners, strict=True):
-        _validate(problems, planner, p, cfg)
+    out_dir = cfg.out
+    create_out_dir(out_dir)
+    if mode == "overwrite":
+        remove_files(out_dir, SWEEP_FILES)
     mesh = runtime.device_mesh()
     keys = runtime.problem_keys(cfg.seed, len(problems))
     calls = runtime.num_calls(len(combos), sw.chunk_size, mesh)
@@ -215,7 +523,6 @@ def sweep_command(cfg: Config, argv: Sequence[str]) -> int:
     res = out.result
     stats = [report.sweep_stats(res.success[i], res.cost[i], res.iterations[i])
              for i in range(len(combos))]
-    out_dir = _out_dir(cfg)
     report.write_sweep_csv(os.path.join(out_dir, "sweep.csv"), keys_swept, combos, stats)
     names = STATUS_NAMES
     rows_jsonl = []
@@ -258,7 +565,9 @@ def sweep_command(cfg: Config, argv: Sequence[str]) -> int:
                "num_combinations": len(combos), "combinations_per_call": size,
                "call_times_s": out.call_times_s,
                "solve_time_total_s": float(np.sum(out.call_times_s)),
-               "num_devices": mesh.size, "files": sorted(os.listdir(out_dir))})
+               "num_devices": mesh.size,
+               "files": sorted({"sweep.csv", "sweep.jsonl", "sweep.md", "config.yaml",
+                                "metadata.json", *(os.path.basename(p) for p in pngs)})})
     report.write_json(os.path.join(out_dir, "metadata.json"), meta)
     print(report.format_table(rows, cols))
     print("\n" + "\n".join(notes))

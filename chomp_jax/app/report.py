@@ -147,17 +147,98 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
     return records
 
 
+INVALID_INPUT = "invalid_input"
+"""Status of a problem whose files or values are bad (it was not solved; see ``error``)."""
+
+
+def invalid_record(problem: str, *, planner: str, label: str, joint_names: Sequence[str],
+                   error: str) -> dict[str, Any]:
+    """The ``results.jsonl`` record of a problem that could not be planned (bad input).
+
+    Args:
+      problem: problem id.
+      planner: planner class name.
+      label: the planner's label.
+      joint_names: the robot's joint names.
+      error: the one-line message naming the file, object or field and what is wrong.
+
+    Returns:
+      A record with every ``RESULT_KEYS`` key (``status`` ``"invalid_input"``, no
+      trajectory), ``label``, ``scene`` and ``error``.
+    """
+    return {"problem": problem, "planner": planner, "success": False,
+            "status": INVALID_INPUT, "joint_names": list(joint_names), "trajectory": None,
+            "iterations": None, "cost": None, "min_distance": None, "solve_time_s": None,
+            "label": label, "scene": scene_of(problem), "status_code": None,
+            "error": error}
+
+
 def write_jsonl(path: str, records: Iterable[Mapping[str, Any]]) -> None:
-    """Write one strict-JSON object per line."""
-    with open(path, "w", encoding="utf-8") as fh:
+    """Write one strict-JSON object per line (through a temporary file, then renamed)."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
         for rec in records:
             fh.write(json.dumps(rec, allow_nan=False) + "\n")
+    os.replace(tmp, path)
 
 
-def read_jsonl(path: str) -> list[dict[str, Any]]:
-    """Read a ``results.jsonl`` file."""
+class JsonlAppender:
+    """Appends records to a ``.jsonl`` file, each line flushed to disk once written.
+
+    Args:
+      path: the file (created if missing; existing lines are kept).
+
+    """
+
+    def __init__(self, path: str):
+        self.path = path
+        self._fh = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed by close())
+
+    def write(self, records: Iterable[Mapping[str, Any]]) -> None:
+        """Append records, then flush and sync, so that they survive an interruption."""
+        for rec in records:
+            self._fh.write(json.dumps(rec, allow_nan=False) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        """Close the file."""
+        self._fh.close()
+
+    def __enter__(self) -> JsonlAppender:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_jsonl(path: str, *, tolerant: bool = False) -> list[dict[str, Any]]:
+    """Read a ``results.jsonl`` file.
+
+    Args:
+      path: the file.
+      tolerant: skip lines that are not JSON objects (a line cut off by a killed process)
+        instead of raising.
+
+    Returns:
+      The records, in file order.
+    """
+    out = []
     with open(path, encoding="utf-8") as fh:
-        return [json.loads(line) for line in fh if line.strip()]
+        for line in fh:
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                if tolerant:
+                    continue
+                raise
+            if isinstance(rec, dict):
+                out.append(rec)
+            elif not tolerant:
+                raise ValueError(f"{path}: a line is not a JSON object")
+    return out
 
 
 def _median(xs: Sequence[float | None]) -> float | None:
@@ -189,17 +270,18 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         if len(scenes) > 1:
             scenes.append(("all", [r for k in keys for r in groups[k]]))
         for scene, recs in scenes:
-            times = np.array([r["solve_time_s"] for r in recs], dtype=np.float64)
+            times = np.array([r["solve_time_s"] for r in recs if r["solve_time_s"] is not None],
+                             dtype=np.float64)
             rows.append({
                 "planner": label,
                 "scene": scene,
                 "n": len(recs),
                 "success_rate": float(np.mean([r["success"] for r in recs])),
-                "median_time_s": float(np.median(times)),
-                "mean_time_s": float(np.mean(times)),
-                "p95_time_s": float(np.percentile(times, 95)),
+                "median_time_s": float(np.median(times)) if times.size else None,
+                "mean_time_s": float(np.mean(times)) if times.size else None,
+                "p95_time_s": float(np.percentile(times, 95)) if times.size else None,
                 "median_cost": _median([r["cost"] for r in recs]),
-                "median_iterations": float(np.median([r["iterations"] for r in recs])),
+                "median_iterations": _median([r["iterations"] for r in recs]),
                 "median_min_distance": _median([r["min_distance"] for r in recs]),
                 "median_path_length": _median([r.get("path_length") for r in recs]),
                 "median_acceleration_sq": _median([r.get("acceleration_sq") for r in recs]),
@@ -260,11 +342,90 @@ def format_table(rows: Sequence[Mapping[str, Any]],
     return "\n".join(lines)
 
 
+def status_breakdown(records: Sequence[Mapping[str, Any]],
+                     status_names: Sequence[str] = ()) -> tuple[list[dict[str, Any]], list[str]]:
+    """Count the statuses per (planner label, scene), plus an ``all`` row per planner.
+
+    Args:
+      records: ``results.jsonl`` records.
+      status_names: statuses in the order of their columns (``success`` first); statuses
+        not in it follow in first-seen order. Only statuses that occur get a column.
+
+    Returns:
+      ``(rows, statuses)``: rows with ``planner``, ``scene``, ``n`` and one count per
+      status, and the status columns in order.
+    """
+    seen = list(dict.fromkeys(r["status"] for r in records))
+    order = [s for s in status_names if s in seen] + [s for s in seen if s not in status_names]
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for rec in records:
+        key = (rec.get("label", rec["planner"]), rec.get("scene", ""))
+        groups.setdefault(key, []).append(rec)
+    rows = []
+    for label in dict.fromkeys(k[0] for k in groups):
+        keys = [k for k in groups if k[0] == label]
+        scenes = [(k[1], groups[k]) for k in keys]
+        if len(scenes) > 1:
+            scenes.append(("all", [r for k in keys for r in groups[k]]))
+        for scene, recs in scenes:
+            row: dict[str, Any] = {"planner": label, "scene": scene, "n": len(recs)}
+            for st in order:
+                row[st] = sum(r["status"] == st for r in recs)
+            rows.append(row)
+    return rows, order
+
+
+MAX_FAILED_LISTED = 200
+"""At most this many failed (problem, planner) results are listed in ``summary.md``."""
+
+
+def failed_lines(records: Sequence[Mapping[str, Any]],
+                 limit: int = MAX_FAILED_LISTED) -> list[str]:
+    """Markdown list items of the failed records: planner, problem, status and any error."""
+    failed = [r for r in records if not r["success"]]
+    lines = []
+    for r in failed[:limit]:
+        text = f"- `{r.get('label', r['planner'])}` `{r['problem']}`: {r['status']}"
+        if r.get("error"):
+            text += f" ({r['error']})"
+        lines.append(text)
+    if len(failed) > limit:
+        lines.append(f"- ... and {len(failed) - limit} more (see `results.jsonl`)")
+    return lines
+
+
 def summary_markdown(rows: Sequence[Mapping[str, Any]], *, title: str,
-                     notes: Sequence[str] = ()) -> str:
-    """Render the ``summary.md`` text: a title, the table and notes."""
-    parts = [f"# {title}", "", format_table(rows, markdown=True), ""]
+                     notes: Sequence[str] = (),
+                     records: Sequence[Mapping[str, Any]] | None = None,
+                     status_names: Sequence[str] = (),
+                     banner: str | None = None) -> str:
+    """Render the ``summary.md`` text.
+
+    Args:
+      rows: ``summarize`` rows.
+      title: the title.
+      notes: list items after the table.
+      records: the records; when given, a status breakdown per planner and scene and the
+        list of failed problems with their status follow.
+      status_names: status column order of the breakdown (``status_breakdown``).
+      banner: a paragraph under the title (e.g. that the run was interrupted).
+
+    Returns:
+      The Markdown text.
+    """
+    parts = [f"# {title}", ""]
+    if banner:
+        parts += [banner, ""]
+    parts += [format_table(rows, markdown=True), ""]
     parts += [f"- {n}" for n in notes]
+    if records is not None:
+        counts, statuses = status_breakdown(records, status_names)
+        cols = [("planner", "planner", "{}"), ("scene", "scene", "{}"), ("n", "n", "{}")]
+        cols += [(st, st, "{}") for st in statuses]
+        parts += ["", "## Statuses", "", format_table(counts, cols, markdown=True), ""]
+        failed = failed_lines(records)
+        parts += ["## Failed problems", ""]
+        parts += failed if failed else ["None."]
     return "\n".join(parts) + "\n"
 
 

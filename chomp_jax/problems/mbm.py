@@ -8,6 +8,10 @@ A request file (``requestNNNN.yaml``) holds ``start_state.joint_state`` (names a
 positions; joints the robot lacks, e.g. fingers, are ignored) and
 ``goal_constraints[0].joint_constraints`` (one position per joint name).
 
+Errors in the files are ``chomp_jax.data.InputError`` (a ``ValueError``) naming the file,
+the object or field and what is wrong; ``scene_entries`` keeps a bad pair with its error
+instead of raising, so one bad problem does not stop the others.
+
 Not used: the scene's ``allowed_collision_matrix`` (self-collision pairs come from the
 robot's SRDF), planner settings, tolerances of the joint constraints.
 """
@@ -16,6 +20,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
+from chomp_jax.data import InputError
 from chomp_jax.geometry.build import make_world, pad_worlds, quat_to_rot
 from chomp_jax.geometry.world import World
 from chomp_jax.problems.problem import Problem
@@ -34,29 +40,77 @@ __all__ = [
     "load_scene",
     "load_scene_folder",
     "pad_problems",
+    "scene_entries",
     "scene_primitives",
 ]
 
 
 def _load_yaml(path: str | Path) -> Mapping[str, Any]:
-    with open(path) as f:
-        data = yaml.safe_load(f)
+    """Read a YAML mapping; every failure is an ``InputError`` naming the file."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except OSError as e:
+        raise InputError(f"cannot read: {e.strerror or e}", file=path) from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else None
+        raise InputError(f"not valid YAML ({getattr(e, 'problem', None) or e})", file=path,
+                         where=where) from None
     if not isinstance(data, Mapping):
-        raise ValueError(f"{path}: expected a YAML mapping")
+        raise InputError(f"expected a YAML mapping, got {type(data).__name__}", file=path)
     return data
 
 
-def _pose(pose: Mapping[str, Any] | None, what: str) -> tuple[np.ndarray, np.ndarray]:
+def _numbers(value: Any, n: int | None, file: Any, where: str) -> np.ndarray:
+    """A list of ``n`` finite numbers (any length when ``n`` is None), or an ``InputError``."""
+    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Sequence):
+        raise InputError(f"expected a list of numbers, got {value!r}", file=file, where=where)
+    out = [_as_float(v, file, f"{where}[{i}]") for i, v in enumerate(value)]
+    arr = np.asarray(out, dtype=np.float64)
+    if n is not None and arr.shape != (n,):
+        raise InputError(f"expected {n} numbers, got {len(out)}", file=file, where=where)
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"must be finite, got {arr.tolist()}", file=file, where=where)
+    return arr
+
+
+def _as_float(value: Any, file: Any, where: str) -> float:
+    """A number (PyYAML reads ``1e-05`` as a string: numeric strings are accepted)."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    elif isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    raise InputError(f"expected a number, got {value!r}", file=file, where=where)
+
+
+def _number(value: Any, file: Any, where: str) -> float:
+    """A finite number, or an ``InputError``."""
+    value = _as_float(value, file, where)
+    if not np.isfinite(value):
+        raise InputError(f"must be finite, got {value!r}", file=file, where=where)
+    return float(value)
+
+
+def _pose(pose: Any, file: Any, where: str) -> tuple[np.ndarray, np.ndarray]:
     """Return (position (3,), rotation (3, 3)) of a MoveIt pose; None is the identity."""
     if pose is None:
         return np.zeros(3), np.eye(3)
-    pos = np.asarray(pose.get("position", [0.0, 0.0, 0.0]), dtype=np.float64)
-    quat = np.asarray(pose.get("orientation", [0.0, 0.0, 0.0, 1.0]), dtype=np.float64)
-    if pos.shape != (3,) or quat.shape != (4,):
-        raise ValueError(f"{what}: position must have 3 and orientation 4 (x, y, z, w) values")
+    if not isinstance(pose, Mapping):
+        raise InputError(f"expected a pose mapping, got {pose!r}", file=file, where=where)
+    pos = _numbers(pose.get("position", [0.0, 0.0, 0.0]), 3, file, f"{where}.position")
+    quat = _numbers(pose.get("orientation", [0.0, 0.0, 0.0, 1.0]), 4, file,
+                    f"{where}.orientation (x, y, z, w)")
     if np.linalg.norm(quat) < 1e-9:
-        raise ValueError(f"{what}: zero quaternion")
+        raise InputError("zero quaternion", file=file, where=f"{where}.orientation")
     return pos, np.asarray(quat_to_rot(quat), dtype=np.float64)
+
+
+_DIMENSIONS = {"box": (3, "[x, y, z] side lengths"), "cylinder": (2, "[height, radius]"),
+               "sphere": (1, "[radius]")}
 
 
 def scene_primitives(scene: Mapping[str, Any] | str | Path) -> dict[str, list[dict[str, Any]]]:
@@ -71,47 +125,67 @@ def scene_primitives(scene: Mapping[str, Any] | str | Path) -> dict[str, list[di
       also carrying ``"id"`` (the collision object's id) for reports.
 
     Raises:
-      ValueError: for an unsupported primitive type, meshes or planes, or mismatched
-        primitive and pose lists.
+      InputError: (a ``ValueError``) naming the file, the collision object and the field:
+        an unsupported primitive type, meshes or planes, mismatched primitive and pose
+        lists, a non-numeric, non-finite or negative dimension or position.
 
     """
-    where = str(scene) if not isinstance(scene, Mapping) else "scene"
+    file = None if isinstance(scene, Mapping) else str(scene)
     if not isinstance(scene, Mapping):
         scene = _load_yaml(scene)
-    objects = (scene.get("world") or {}).get("collision_objects") or []
+    world = scene.get("world") or {}
+    objects = (world.get("collision_objects") if isinstance(world, Mapping) else None) or []
+    if not isinstance(objects, list):
+        raise InputError("expected a list", file=file, where="world.collision_objects")
     out: dict[str, list[dict[str, Any]]] = {"spheres": [], "boxes": [], "cylinders": []}
     for k, obj in enumerate(objects):
+        if not isinstance(obj, Mapping):
+            raise InputError(f"expected a mapping, got {obj!r}", file=file,
+                             where=f"world.collision_objects[{k}]")
         oid = str(obj.get("id", f"object{k}"))
-        what = f"{where}: collision object {oid!r}"
+        what = f"collision object {oid!r}"
         if obj.get("operation", 0) not in (0, "ADD", "add"):
-            raise ValueError(f"{what}: only ADD operations are supported")
+            raise InputError("only ADD operations are supported", file=file, where=what)
         if obj.get("meshes") or obj.get("planes"):
-            raise ValueError(f"{what}: meshes and planes are not supported")
+            raise InputError("meshes and planes are not supported (primitives only)",
+                             file=file, where=what)
         prims = obj.get("primitives") or []
         poses = obj.get("primitive_poses") or []
-        if len(prims) != len(poses):
-            raise ValueError(f"{what}: {len(prims)} primitives but {len(poses)} poses")
-        obj_pos, obj_rot = _pose(obj.get("pose"), what + " pose")
+        if not isinstance(prims, list) or not isinstance(poses, list) or \
+                len(prims) != len(poses):
+            raise InputError(f"{len(prims)} primitives but {len(poses)} primitive_poses",
+                             file=file, where=what)
+        obj_pos, obj_rot = _pose(obj.get("pose"), file, f"{what} pose")
         for j, (prim, pose) in enumerate(zip(prims, poses, strict=True)):
-            pos, rot = _pose(pose, f"{what} primitive {j}")
+            pos, rot = _pose(pose, file, f"{what} primitive_poses[{j}]")
             center = obj_pos + obj_rot @ pos
             rot = obj_rot @ rot
+            if not isinstance(prim, Mapping):
+                raise InputError(f"expected a mapping, got {prim!r}", file=file,
+                                 where=f"{what} primitives[{j}]")
             kind = str(prim.get("type", "")).lower()
-            dims = [float(x) for x in prim.get("dimensions", [])]
-            if kind == "box" and len(dims) == 3:
+            if kind not in _DIMENSIONS:
+                raise InputError(f"unsupported primitive type {prim.get('type')!r} "
+                                 f"(supported: {', '.join(_DIMENSIONS)})", file=file,
+                                 where=f"{what} primitives[{j}].type")
+            n, meaning = _DIMENSIONS[kind]
+            where = f"{what} primitives[{j}].dimensions"
+            dims = _numbers(prim.get("dimensions", []), n, file, f"{where} {meaning}")
+            if np.any(dims < 0):
+                raise InputError(f"{kind} dimensions must be >= 0, got {dims.tolist()}",
+                                 file=file, where=where)
+            if kind == "box":
                 out["boxes"].append(
-                    {"center": center, "rot": rot, "half": 0.5 * np.asarray(dims), "id": oid}
+                    {"center": center, "rot": rot, "half": 0.5 * dims, "id": oid}
                 )
-            elif kind == "cylinder" and len(dims) == 2:
+            elif kind == "cylinder":
                 height, radius = dims
                 out["cylinders"].append(
                     {"center": center, "rot": rot, "radius": radius,
                      "half_height": 0.5 * height, "id": oid}
                 )
-            elif kind == "sphere" and len(dims) == 1:
-                out["spheres"].append({"center": center, "radius": dims[0], "id": oid})
             else:
-                raise ValueError(f"{what}: unsupported primitive {kind!r} with {dims}")
+                out["spheres"].append({"center": center, "radius": dims[0], "id": oid})
     return out
 
 
@@ -125,15 +199,31 @@ def load_scene(path: str | Path, dtype: Any = None) -> World:
     Returns:
       A ``World`` with one obstacle per primitive, unpadded (all masks True).
 
+    Raises:
+      InputError: a malformed scene (``scene_primitives``).
+
     """
     prims = scene_primitives(path)
     strip = lambda specs: [{k: v for k, v in s.items() if k != "id"} for s in specs]  # noqa: E731
-    return make_world(
-        spheres=strip(prims["spheres"]),
-        boxes=strip(prims["boxes"]),
-        cylinders=strip(prims["cylinders"]),
-        dtype=dtype,
-    )
+    try:
+        return make_world(
+            spheres=strip(prims["spheres"]),
+            boxes=strip(prims["boxes"]),
+            cylinders=strip(prims["cylinders"]),
+            dtype=dtype,
+        )
+    except ValueError as e:
+        raise InputError(str(e), file=path) from None
+
+
+def _joint_map(names: Any, positions: Any, file: Any, where: str) -> dict[str, float]:
+    if not isinstance(names, list) or not isinstance(positions, list):
+        raise InputError("expected lists 'name' and 'position'", file=file, where=where)
+    if len(names) != len(positions):
+        raise InputError(f"{len(names)} names but {len(positions)} positions", file=file,
+                         where=where)
+    return {str(n): _number(v, file, f"{where}.position[{i}] (joint {str(n)!r})")
+            for i, (n, v) in enumerate(zip(names, positions, strict=True))}
 
 
 def load_request(
@@ -150,25 +240,38 @@ def load_request(
       the request that the robot lacks are ignored.
 
     Raises:
-      ValueError: if a robot joint is missing from the start state or the goal.
+      InputError: (a ``ValueError``) naming the file and the field: a robot joint missing
+        from the start state or the goal, a position that is not a finite number, no goal
+        constraints.
 
     """
+    file = None if isinstance(path, Mapping) else str(path)
     req = path if isinstance(path, Mapping) else _load_yaml(path)
-    js = (req.get("start_state") or {}).get("joint_state") or {}
-    names, positions = list(js.get("name") or []), list(js.get("position") or [])
-    if len(names) != len(positions):
-        raise ValueError(f"{path}: start_state has {len(names)} names, {len(positions)} values")
-    start_map = dict(zip(names, map(float, positions), strict=True))
+    start_state = req.get("start_state") or {}
+    js = (start_state.get("joint_state") if isinstance(start_state, Mapping) else None) or {}
+    if not isinstance(js, Mapping):
+        raise InputError("expected a mapping", file=file, where="start_state.joint_state")
+    start_map = _joint_map(list(js.get("name") or []), list(js.get("position") or []), file,
+                           "start_state.joint_state")
     goals = req.get("goal_constraints") or []
-    if not goals:
-        raise ValueError(f"{path}: no goal_constraints")
-    goal_map = {
-        c["joint_name"]: float(c["position"]) for c in goals[0].get("joint_constraints") or []
-    }
+    if not isinstance(goals, list) or not goals or not isinstance(goals[0], Mapping):
+        raise InputError("no goal constraints", file=file, where="goal_constraints")
+    goal_map: dict[str, float] = {}
+    for i, c in enumerate(goals[0].get("joint_constraints") or []):
+        where = f"goal_constraints[0].joint_constraints[{i}]"
+        if not isinstance(c, Mapping) or "joint_name" not in c or "position" not in c:
+            raise InputError("expected a mapping with 'joint_name' and 'position'",
+                             file=file, where=where)
+        name = str(c["joint_name"])
+        goal_map[name] = _number(c["position"], file, f"{where}.position (joint {name!r})")
     missing_s = [n for n in joint_names if n not in start_map]
     missing_g = [n for n in joint_names if n not in goal_map]
-    if missing_s or missing_g:
-        raise ValueError(f"{path}: start lacks {missing_s}, goal lacks {missing_g}")
+    if missing_s:
+        raise InputError(f"lacks robot joint(s) {missing_s}", file=file,
+                         where="start_state.joint_state")
+    if missing_g:
+        raise InputError(f"lacks robot joint(s) {missing_g}", file=file,
+                         where="goal_constraints[0].joint_constraints")
     start = np.array([start_map[n] for n in joint_names], dtype=np.float64)
     goal = np.array([goal_map[n] for n in joint_names], dtype=np.float64)
     return start, goal
@@ -190,6 +293,9 @@ def load_problem(
     Returns:
       ``Problem(robot, world, start, goal, name)`` with an unpadded world.
 
+    Raises:
+      InputError: a malformed scene or request file (the message names it).
+
     """
     world = load_scene(scene, dtype=dtype)
     start, goal = load_request(request, robot.joint_names)
@@ -203,7 +309,72 @@ def load_problem(
     )
 
 
+@dataclass(frozen=True)
+class ProblemFiles:
+    """One (scene, request) pair of a scene folder, loaded or not.
+
+    Attributes:
+      name: problem name ``"<folder name>/<NNNN>"``.
+      scene: the scene file.
+      request: the request file.
+      problem: the loaded ``Problem``, or None when loading failed.
+      error: the ``InputError`` of a file that could not be loaded, or None.
+
+    """
+
+    name: str
+    scene: Path
+    request: Path
+    problem: Problem | None
+    error: InputError | None = None
+
+
 _SCENE_RE = re.compile(r"scene(\d+)\.yaml$")
+
+
+def scene_entries(
+    path: str | Path, robot: Robot, limit: int | None = None, dtype: Any = None
+) -> list[ProblemFiles]:
+    """Every (scene, request) pair of a scene folder; a bad pair is kept with its error.
+
+    Args:
+      path: folder with ``sceneNNNN.yaml`` / ``requestNNNN.yaml`` pairs.
+      robot: the robot.
+      limit: only the first ``limit`` pairs (by number).
+      dtype: float dtype (default JAX's default float).
+
+    Returns:
+      One ``ProblemFiles`` per scene file, sorted by number; a missing request file or a
+      malformed file gives ``problem=None`` and the ``InputError``, so one bad problem
+      does not stop the others.
+
+    Raises:
+      InputError: if the folder has no scene files.
+
+    """
+    path = Path(path)
+    scenes = sorted(
+        (m.group(1), p) for p in path.glob("scene*.yaml") if (m := _SCENE_RE.search(p.name))
+    )
+    if not scenes:
+        raise InputError("no sceneNNNN.yaml files", file=path)
+    if limit is not None:
+        scenes = scenes[:limit]
+    entries = []
+    for num, scene in scenes:
+        request = path / f"request{num}.yaml"
+        name = f"{path.name}/{num}"
+        if not request.is_file():
+            err = InputError(f"missing (needed by {scene.name})", file=request)
+            entries.append(ProblemFiles(name, scene, request, None, err))
+            continue
+        try:
+            problem = load_problem(scene, request, robot, name, dtype)
+        except InputError as e:
+            entries.append(ProblemFiles(name, scene, request, None, e))
+            continue
+        entries.append(ProblemFiles(name, scene, request, problem))
+    return entries
 
 
 def load_scene_folder(
@@ -223,24 +394,15 @@ def load_scene_folder(
       ``pad_problems`` or ``stack_problems`` to batch them).
 
     Raises:
-      FileNotFoundError: if the folder has no scene files or a request file is missing.
+      InputError: (a ``ValueError``) if the folder has no scene files, a request file is
+        missing or a file is malformed (``scene_entries`` keeps going instead).
 
     """
-    path = Path(path)
-    scenes = sorted(
-        (m.group(1), p) for p in path.glob("scene*.yaml") if (m := _SCENE_RE.search(p.name))
-    )
-    if not scenes:
-        raise FileNotFoundError(f"no sceneNNNN.yaml files in {path}")
-    if limit is not None:
-        scenes = scenes[:limit]
-    problems = []
-    for num, scene in scenes:
-        request = path / f"request{num}.yaml"
-        if not request.is_file():
-            raise FileNotFoundError(f"{request} is missing (scene {scene.name})")
-        problems.append(load_problem(scene, request, robot, f"{path.name}/{num}", dtype))
-    return problems
+    entries = scene_entries(path, robot, limit, dtype)
+    for e in entries:
+        if e.error is not None:
+            raise e.error
+    return [e.problem for e in entries]
 
 
 def pad_problems(problems: Sequence[Problem]) -> list[Problem]:

@@ -6,6 +6,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from chomp_jax.geometry.build import stack_worlds
 from chomp_jax.geometry.world import World
@@ -49,6 +50,23 @@ jax.tree_util.register_pytree_with_keys(
 )
 
 
+def same_robot(a: Robot, b: Robot) -> bool:
+    """Whether two robots are the same: one object, or equal structure and equal leaves.
+
+    Args:
+      a: a robot.
+      b: another robot.
+    """
+    if a is b:
+        return True
+    leaves_a, tree_a = jax.tree_util.tree_flatten(a)
+    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
+    if tree_a != tree_b:
+        return False
+    return all(np.shape(x) == np.shape(y) and np.array_equal(np.asarray(x), np.asarray(y))
+               for x, y in zip(leaves_a, leaves_b, strict=True))
+
+
 def stack_problems(problems: list[Problem]) -> Problem:
     """Pad worlds to common obstacle counts and stack worlds, starts and goals.
 
@@ -59,10 +77,20 @@ def stack_problems(problems: list[Problem]) -> Problem:
       A ``Problem`` whose world/start/goal leaves carry a leading axis of len(problems) and
       whose robot is the (shared) robot of the first problem; vmap it with
       ``problem_axes(stacked)``.
+
+    Raises:
+      ValueError: no problems, or problems of different robots (``same_robot``).
     """
     if not problems:
         raise ValueError("stack_problems: no problems")
     robot = problems[0].robot
+    for i, p in enumerate(problems[1:], start=1):
+        if not same_robot(p.robot, robot):
+            raise ValueError(
+                f"stack_problems: problem {i} ({p.name!r}) has robot {p.robot.name!r} with "
+                f"joints {list(p.robot.joint_names)}, problem 0 ({problems[0].name!r}) has "
+                f"{robot.name!r} with joints {list(robot.joint_names)}; a stack shares one "
+                "robot")
     world = stack_worlds([p.world for p in problems])
     return Problem(
         robot=robot,

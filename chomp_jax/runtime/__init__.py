@@ -8,6 +8,7 @@ from chomp_jax._xla import compiler_options, cpu_jit
 from chomp_jax.runtime.analysis import arm_centers, waypoint_clearance
 from chomp_jax.runtime.batched import (
     BatchedResult,
+    Chunk,
     batched_solve_fn,
     num_calls,
     planner_arrays,
@@ -22,6 +23,7 @@ from chomp_jax.runtime.problem_set import ProblemSet, problem_keys
 
 __all__ = [
     "BatchedResult",
+    "Chunk",
     "ProblemSet",
     "arm_centers",
     "batched_solve_fn",

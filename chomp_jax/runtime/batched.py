@@ -117,8 +117,31 @@ def _place_problems(chunk: Any, mesh: Any, batched: bool) -> Any:
                    goal=put(chunk.goal, mesh))
 
 
+@dataclass
+class Chunk:
+    """One finished compiled call, handed to ``on_chunk`` as soon as it returns.
+
+    Attributes:
+      start: index of its first item (problem, or combination for a sweep).
+      result: ``Result`` of host arrays for its ``real`` items (padding dropped).
+      call_time_s: wall time of the call.
+      call_size: items per call (padding included).
+    """
+
+    start: int
+    result: Any
+    call_time_s: float
+    call_size: int
+
+    @property
+    def real(self) -> int:
+        """Number of items of the chunk (not padding)."""
+        return int(np.shape(jax.tree.leaves(self.result)[0])[0])
+
+
 def _run_chunks(fn: Any, args: Callable[[int], tuple[Any, Any, Any, int]], total: int,
-                size: int, progress: Any, warmup: bool) -> BatchedResult:
+                size: int, progress: Any, warmup: bool,
+                on_chunk: Callable[[Chunk], None] | None = None) -> BatchedResult:
     """Compile ``fn`` once on the first chunk, then time every chunk of ``size`` items.
 
     Args:
@@ -129,6 +152,7 @@ def _run_chunks(fn: Any, args: Callable[[int], tuple[Any, Any, Any, int]], total
       size: items per chunk.
       progress: optional object with ``update(n)``; advanced by one per chunk.
       warmup: run the first chunk once, untimed, before timing.
+      on_chunk: optional ``f(Chunk)`` called after every call (results streamed out).
 
     Returns:
       ``BatchedResult`` over the ``total`` items.
@@ -149,6 +173,8 @@ def _run_chunks(fn: Any, args: Callable[[int], tuple[Any, Any, Any, int]], total
         per[start:start + real] = dt / real
         spread = max(spread, _num_devices(out))
         parts.append(jax.tree.map(lambda x, r=real: np.asarray(x)[:r], out))
+        if on_chunk is not None:
+            on_chunk(Chunk(start, parts[-1], dt, size))
         if progress is not None:
             progress.update(1)
     return BatchedResult(_concat(parts), per, times, compile_time, size, spread)
@@ -169,7 +195,8 @@ def num_calls(n: int, batch_size: int, mesh: Any = None) -> int:
 
 def solve_batched(problems: ProblemSet, planner: Any, keys: Any, opts: dict[str, Any], *,
                   batch_size: int = 0, mesh: Any = None, mjx: bool | None = None,
-                  progress: Any = None, warmup: bool = False) -> BatchedResult:
+                  progress: Any = None, warmup: bool = False,
+                  on_chunk: Callable[[Chunk], None] | None = None) -> BatchedResult:
     """Solve N problems with one planner in compiled calls of ``batch_size`` problems.
 
     The problem axis of every call is sharded over the mesh's devices; the call size is
@@ -188,6 +215,8 @@ def solve_batched(problems: ProblemSet, planner: Any, keys: Any, opts: dict[str,
       progress: optional object with ``update(n)``; advanced by one per call.
       warmup: run the first call once, untimed, before the timed calls (the first call of
         an executable carries a one-off overhead).
+      on_chunk: optional ``f(Chunk)`` called with the host results of every call as soon
+        as it returns (``Chunk.start`` indexes ``problems``), so a caller can stream them.
 
     Returns:
       ``BatchedResult`` with a ``Result`` of (N, ...) host arrays.
@@ -204,7 +233,7 @@ def solve_batched(problems: ProblemSet, planner: Any, keys: Any, opts: dict[str,
         chunk = _place_problems(problems.take(idx), mesh, batched=True)
         return chunk, planner, parallel.shard_leading(keys[idx], mesh), real
 
-    return _run_chunks(fn, args, n, size, progress, warmup)
+    return _run_chunks(fn, args, n, size, progress, warmup, on_chunk)
 
 
 def solve_sweep(problems: ProblemSet, planners: Sequence[Any], keys: Any,

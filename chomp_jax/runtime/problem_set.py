@@ -51,6 +51,15 @@ class ProblemSet:
         return dataclasses.replace(s, world=jax.tree.map(lambda x: x[idx], s.world),
                                    start=s.start[idx], goal=s.goal[idx])
 
+    def subset(self, idx: Any) -> ProblemSet:
+        """Return the problems at host indices ``idx`` as a ``ProblemSet``.
+
+        The worlds keep this set's padded obstacle counts, so a subset compiles to the same
+        shapes (and gives the same numbers) as the whole set.
+        """
+        idx = np.asarray(idx, dtype=np.int64)
+        return ProblemSet(tuple(self.names[i] for i in idx), self.take(idx))
+
     def world(self, i: int) -> Any:
         """Return the (unbatched) world of problem i."""
         return jax.tree.map(lambda x: x[i], self.stacked.world)

@@ -1,7 +1,15 @@
-"""Checks of user input before anything is traced: one clear error per bad field."""
+"""Checks of user input before anything is traced: one clear error per bad field.
+
+``validate_inputs`` runs the three parts: ``validate_problem`` (shapes, finiteness, endpoint
+limits, obstacle sizes), ``validate_planner`` (the planner's hyperparameter ranges) and
+``validate_options`` (the static options of ``solve``). The command line calls them one by
+one, so that an error names the problem file, the planner key or the option key it belongs
+to.
+"""
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import jax
@@ -9,47 +17,166 @@ import numpy as np
 
 from chomp_jax.planners.base import Planner
 
+ENDPOINT_LIMIT_TOLERANCE = 1e-4
+"""How far (rad, or m for a prismatic joint) a start or goal may lie outside a joint limit.
 
-def validate_inputs(problem: Any, planner: Any, num_waypoints: int, num_seeds: int) -> None:
+URDF limits are often roundings (±3.14159 for ±π) while requests put a joint exactly at ±π,
+and MoveIt accepts start states within a bounds tolerance. Endpoints within this tolerance
+of the limits are accepted; interior waypoints must stay inside the limits (the fine check
+applies its own tolerance, the same value). Robot-independent.
+"""
+
+_INT_FIELDS = ("num_iterations", "num_rollouts", "num_reuse")
+"""Static planner fields that must be Python (or NumPy) integers."""
+
+_UNIT_RANGES = {
+    # field: (low, high, low inclusive, high inclusive)
+    "momentum": (0.0, 1.0, True, False),
+    "noise_decay": (0.0, 1.0, False, True),
+}
+"""Planner fields that are factors in a bounded range (checked when a planner has them)."""
+
+_SIZE_FIELDS = {
+    "spheres": ("radius",),
+    "boxes": ("half",),
+    "cylinders": ("radius", "half_height"),
+    "capsules": ("radius", "half_length"),
+}
+"""Obstacle sizes that must be >= 0 (a negative radius would make the obstacle vanish)."""
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+
+
+def _batch_shape(world: Any) -> tuple[int, ...]:
+    """Leading (batch) axes of a world: every group's mask is (..., count)."""
+    return tuple(np.shape(world.spheres.mask)[:-1])
+
+
+def validate_problem(problem: Any) -> None:
+    """Raise ``ValueError`` for a malformed problem (concrete arrays, possibly stacked).
+
+    Checks that start and goal have shape ``batch + (dof,)`` where ``batch`` is the world's
+    leading axes (so an unbatched problem needs (dof,) endpoints, not (1, dof)), that they
+    are finite and within the joint limits up to ``ENDPOINT_LIMIT_TOLERANCE``, that every
+    float leaf of the world is finite and that obstacle sizes (radii, half lengths) are
+    non-negative.
+
+    Args:
+      problem: ``Problem`` with concrete arrays.
+    """
+    robot = problem.robot
+    dof = robot.dof
+    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+    batch = _batch_shape(problem.world)
+    for name in ("start", "goal"):
+        x = np.asarray(getattr(problem, name))
+        if x.shape != batch + (dof,):
+            want = f"{batch + (dof,)}" if batch else f"({dof},)"
+            raise ValueError(f"problem.{name} must have shape {want} for robot {robot.name!r} "
+                             f"with joints {list(robot.joint_names)}, got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"problem.{name} contains NaN or inf: {x.tolist()}")
+        bad = (x < lo - ENDPOINT_LIMIT_TOLERANCE) | (x > hi + ENDPOINT_LIMIT_TOLERANCE)
+        if np.any(bad):
+            j = int(np.argwhere(bad)[0][-1])
+            raise ValueError(
+                f"problem.{name} is outside the joint limits: joint {robot.joint_names[j]!r} "
+                f"= {x[..., j].tolist()} not in [{lo[j]}, {hi[j]}] (tolerance "
+                f"{ENDPOINT_LIMIT_TOLERANCE})")
+    for leaf_path, leaf in jax.tree_util.tree_leaves_with_path(problem.world):
+        arr = np.asarray(leaf)
+        if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+            raise ValueError(f"problem.world{jax.tree_util.keystr(leaf_path)} contains NaN/inf")
+    for kind, fields in _SIZE_FIELDS.items():
+        group = getattr(problem.world, kind)
+        mask = np.asarray(group.mask, dtype=bool)
+        for field in fields:
+            v = np.asarray(getattr(group, field))
+            neg = (v < 0) & (mask[..., None] if v.ndim > mask.ndim else mask)
+            if np.any(neg):
+                i = int(np.argwhere(neg)[0][mask.ndim - 1])
+                raise ValueError(f"problem.world.{kind}.{field}[{i}] must be >= 0, got "
+                                 f"{v[neg].tolist()[0]}")
+
+
+def validate_planner(planner: Any) -> None:
+    """Raise ``ValueError`` (``TypeError`` for a non-planner) for bad hyperparameters.
+
+    Runs ``Planner.validate`` (positive weights, a positive-definite smoothness metric, ...)
+    and checks that the static counts (``num_iterations``, ``num_rollouts``, ``num_reuse``)
+    are integers and that ``momentum`` lies in [0, 1) and ``noise_decay`` in (0, 1] for the
+    planners that have them.
+
+    Args:
+      planner: a ``Planner`` with concrete values, possibly batched.
+    """
+    if not isinstance(planner, Planner):
+        raise TypeError(f"planner must be a chomp_jax planner (Chomp, Stomp, ...), "
+                        f"got {type(planner).__name__}")
+    cls = type(planner).__name__
+    for name in _INT_FIELDS:
+        if hasattr(planner, name) and not _is_int(getattr(planner, name)):
+            raise ValueError(f"{cls}.{name} must be an integer, got "
+                             f"{getattr(planner, name)!r}")
+    for name, (low, high, low_in, high_in) in _UNIT_RANGES.items():
+        if not hasattr(planner, name):
+            continue
+        v = np.asarray(getattr(planner, name), dtype=float)
+        ok = np.isfinite(v) & ((v >= low) if low_in else (v > low)) & \
+            ((v <= high) if high_in else (v < high))
+        if not np.all(ok):
+            lb, hb = "[" if low_in else "(", "]" if high_in else ")"
+            raise ValueError(f"{cls}.{name} must be in {lb}{low:g}, {high:g}{hb}, got "
+                             f"{v.tolist()}")
+    planner.validate()
+
+
+def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any) -> None:
+    """Raise ``ValueError`` for bad static options of ``solve``.
+
+    Args:
+      num_waypoints: T, an integer >= 3.
+      num_seeds: an integer >= 1.
+      **options: other keyword options of ``solve``; checked when present:
+        ``check_every`` (integer >= 1), ``check_points`` (integer >= 1) and
+        ``check_resolution`` (positive and finite).
+    """
+    if not _is_int(num_waypoints) or num_waypoints < 3:
+        raise ValueError(f"num_waypoints must be an integer >= 3 (start, goal and one "
+                         f"interior), got {num_waypoints!r}")
+    if not _is_int(num_seeds) or num_seeds < 1:
+        raise ValueError(f"num_seeds must be an integer >= 1, got {num_seeds!r}")
+    for name in ("check_every", "check_points"):
+        if name in options:
+            v = options[name]
+            if not _is_int(v) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+    if "check_resolution" in options:
+        v = options["check_resolution"]
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) \
+                or v <= 0:
+            raise ValueError(f"check_resolution must be positive and finite, got {v!r}")
+
+
+def validate_inputs(problem: Any, planner: Any, num_waypoints: int, num_seeds: int,
+                    **options: Any) -> None:
     """Raise ``ValueError`` (``TypeError`` for a non-planner) for bad input before tracing.
 
-    Checks shapes (start/goal (dof,) matching the robot), finiteness, start and goal within
-    joint limits, T ≥ 3, num_seeds ≥ 1, and the planner's own hyperparameter ranges
-    (``Planner.validate``: positive weights and clearance, a positive-definite smoothness
-    metric, ...).
+    Runs ``validate_options``, ``validate_problem`` and ``validate_planner``.
 
     Args:
       problem: ``Problem`` with concrete (non-traced) arrays, possibly batched.
       planner: a ``Planner`` with concrete values, possibly batched.
       num_waypoints: T.
       num_seeds: number of seeds.
+      **options: other static options of ``solve`` (``check_every``, ...), checked by
+        ``validate_options``.
     """
     if not isinstance(planner, Planner):
         raise TypeError(f"planner must be a chomp_jax planner (Chomp, Stomp, ...), "
                         f"got {type(planner).__name__}")
-    if int(num_waypoints) < 3:
-        raise ValueError(f"num_waypoints must be >= 3 (start, goal and one interior), "
-                         f"got {num_waypoints}")
-    if int(num_seeds) < 1:
-        raise ValueError(f"num_seeds must be >= 1, got {num_seeds}")
-    robot = problem.robot
-    dof = robot.dof
-    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
-    for name in ("start", "goal"):
-        x = np.asarray(getattr(problem, name))
-        if x.shape[-1:] != (dof,):
-            raise ValueError(f"problem.{name} must have shape (..., {dof}) for robot "
-                             f"{robot.name!r} with joints {robot.joint_names}, got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError(f"problem.{name} contains NaN or inf: {x}")
-        bad = (x < lo) | (x > hi)
-        if np.any(bad):
-            j = int(np.argwhere(bad)[0][-1])
-            raise ValueError(
-                f"problem.{name} is outside the joint limits: joint {robot.joint_names[j]!r} "
-                f"= {x[..., j]} not in [{lo[j]}, {hi[j]}]")
-    for leaf_path, leaf in jax.tree_util.tree_leaves_with_path(problem.world):
-        arr = np.asarray(leaf)
-        if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-            raise ValueError(f"problem.world{jax.tree_util.keystr(leaf_path)} contains NaN/inf")
-    planner.validate()
+    validate_options(num_waypoints, num_seeds, **options)
+    validate_problem(problem)
+    validate_planner(planner)
