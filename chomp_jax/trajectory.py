@@ -49,6 +49,34 @@ def via_point_seed(
     return line + bump * (via - 0.5 * (start + goal))
 
 
+def arclength(traj: jax.Array) -> jax.Array:
+    """(T,) cumulative max-joint arclength at the waypoints of a piecewise-linear path.
+
+    The max-joint (inf-norm) arclength is the measure of the fine check: between two points
+    of the path that are ``ds`` apart in it, no joint moves more than ``ds``.
+    """
+    seg = jnp.max(jnp.abs(jnp.diff(traj, axis=0)), axis=-1)  # (T-1,)
+    return jnp.concatenate([jnp.zeros((1,), seg.dtype), jnp.cumsum(seg)])
+
+
+def points_at_arclength(traj: jax.Array, cum: jax.Array, s: jax.Array) -> jax.Array:
+    """Configurations of the piecewise-linear path at max-joint arclengths ``s``.
+
+    Args:
+      traj: (T, dof) waypoints.
+      cum: (T,) ``arclength(traj)``.
+      s: (M,) arclengths in [0, cum[-1]].
+
+    Returns:
+      (M, dof) configurations.
+    """
+    seg = jnp.diff(cum)
+    idx = jnp.clip(jnp.searchsorted(cum, s, side="right") - 1, 0, traj.shape[0] - 2)
+    seg_len = seg[idx]
+    frac = jnp.where(seg_len > 0, (s - cum[idx]) / jnp.where(seg_len > 0, seg_len, 1.0), 0.0)
+    return traj[idx] + frac[:, None] * (traj[idx + 1] - traj[idx])
+
+
 def resample_by_arclength(traj: jax.Array, num_points: int) -> tuple[jax.Array, jax.Array]:
     """Points along the piecewise-linear trajectory, evenly spaced in max-joint arclength.
 
@@ -64,14 +92,10 @@ def resample_by_arclength(traj: jax.Array, num_points: int) -> tuple[jax.Array, 
       points: (T + M, dof) waypoints followed by the resampled points.
       spacing: () the largest per-joint step between consecutive checked configurations.
     """
-    seg = jnp.max(jnp.abs(jnp.diff(traj, axis=0)), axis=-1)  # (T-1,)
-    cum = jnp.concatenate([jnp.zeros((1,), seg.dtype), jnp.cumsum(seg)])
+    cum = arclength(traj)
     total = cum[-1]
     s = (jnp.arange(num_points, dtype=traj.dtype) + 0.5) / num_points * total
-    idx = jnp.clip(jnp.searchsorted(cum, s, side="right") - 1, 0, traj.shape[0] - 2)
-    seg_len = seg[idx]
-    frac = jnp.where(seg_len > 0, (s - cum[idx]) / jnp.where(seg_len > 0, seg_len, 1.0), 0.0)
-    pts = traj[idx] + frac[:, None] * (traj[idx + 1] - traj[idx])
+    pts = points_at_arclength(traj, cum, s)
     # Points sit at the centres of M equal arclength cells, so together with the waypoints
     # no gap exceeds one cell.
     spacing = total / num_points

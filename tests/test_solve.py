@@ -148,6 +148,40 @@ def test_fine_check_agrees_with_dense_numpy(case):
         np.testing.assert_allclose(float(info.min_distance), -0.5, atol=spacing)
 
 
+@pytest.mark.parametrize("check_points", [64, 97])
+def test_fine_check_in_chunks_meets_resolution_on_a_long_path(check_points):
+    # A detour of max-joint length ~3 needs ~600 configurations at 0.005: several chunks.
+    problem = seed_point2d()
+    traj = _detour(T, 0.8)
+    length = float(np.sum(np.max(np.abs(np.diff(traj, axis=0)), axis=1)))
+    info = jax.jit(fine_check, static_argnums=(3, 4))(problem, jnp.asarray(traj), 0.005,
+                                                       check_points, 64)
+    chunks = int(np.ceil(length / (0.005 * check_points)))
+    assert chunks > 1
+    np.testing.assert_allclose(float(info.spacing), length / (chunks * check_points), rtol=1e-5)
+    assert bool(info.fine_enough) and bool(info.valid)
+    # Every checked configuration lies on the path: the minimum is bracketed by the exact one.
+    exact = np_min_distance(traj, [[0.0, 0.0]], [0.5])
+    assert exact <= float(info.min_distance) <= exact + float(info.spacing)
+    # Too few chunks allowed: the check says so instead of passing.
+    capped = jax.jit(fine_check, static_argnums=(3, 4))(problem, jnp.asarray(traj), 0.005,
+                                                        check_points, 2)
+    assert not bool(capped.fine_enough) and not bool(capped.valid)
+    np.testing.assert_allclose(float(capped.spacing), length / (2 * check_points), rtol=1e-5)
+
+
+def test_fine_check_chunks_vmap_over_paths_of_different_length():
+    problem = seed_point2d()
+    trajs = np.stack([_detour(T, 0.8), np.stack([np.linspace(-1, 1, T), np.zeros(T)], 1),
+                      _detour(T, 1.6)])
+    check = jax.jit(fine_check, static_argnums=(3, 4))
+    batched = jax.vmap(lambda t: check(problem, t, 0.005, 64, 64))(jnp.asarray(trajs))
+    for i, t in enumerate(trajs):
+        one = check(problem, jnp.asarray(t), 0.005, 64, 64)
+        for a, b in zip(one, batched, strict=True):
+            np.testing.assert_allclose(np.asarray(b)[i], np.asarray(a), rtol=1e-6)
+
+
 # ---------------------------------------------------------------- vmap over problems
 
 

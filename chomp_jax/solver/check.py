@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from chomp_jax.costs import trajectory_clearance
-from chomp_jax.trajectory import resample_by_arclength
+from chomp_jax.trajectory import arclength, points_at_arclength
 
 
 class Check(NamedTuple):
@@ -44,27 +44,65 @@ class Check(NamedTuple):
         return cls(false, false, false, false, false, false, false, zero, zero)
 
 
-def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int):
+MAX_CHECK_CHUNKS = 16
+"""Default most chunks of ``check_points`` configurations one fine check evaluates."""
+
+
+def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
+               max_chunks: int = MAX_CHECK_CHUNKS) -> Check:
     """Validate a trajectory at fine resolution, independently of the optimizer's cost.
+
+    The path's straight segments are sampled at the centres of ``n · check_points`` equal
+    cells of max-joint arclength L, with n = ⌈L / (resolution · check_points)⌉ chunks, at
+    least one and at most ``max_chunks``: a short path costs one chunk, a long one (wide
+    joint ranges, a global path around obstacles) as many as ``resolution`` needs. The
+    chunks run in a ``lax.while_loop`` over one compiled body of ``check_points`` + T
+    configurations (the waypoints are evaluated with every chunk), so the check compiles
+    once for every path length. Only a path longer than
+    ``max_chunks · check_points · resolution`` fails ``fine_enough``.
 
     Args:
       problem: ``Problem``.
       traj: (T, dof) trajectory with endpoints.
       resolution: largest allowed per-joint step between checked configurations.
-      check_points: static number of extra configurations placed by arclength.
+      check_points: static number of configurations per chunk.
+      max_chunks: static largest number of chunks.
 
     Returns:
       ``Check`` of () arrays.
     """
-    pts, spacing = resample_by_arclength(traj, check_points)
-    world_min, self_min = trajectory_clearance(problem, pts)
-    clearance = jnp.minimum(world_min, self_min)
-    min_d = jnp.min(clearance)
-    # The waypoints come first in pts: rows 0 and T − 1 are the endpoints.
-    endpoints_free = (clearance[0] >= 0.0) & (clearance[traj.shape[0] - 1] >= 0.0)
+    dtype = traj.dtype
+    cum = arclength(traj)
+    total = cum[-1]
+    needed = jnp.ceil(total / (resolution * check_points))
+    chunks = jnp.clip(jnp.nan_to_num(needed, nan=1.0, posinf=max_chunks), 1, max_chunks)
+    chunks = chunks.astype(jnp.int32)
+    cells = (chunks * check_points).astype(dtype)
+    cell = jnp.arange(check_points, dtype=dtype)
+
+    def clearance_of(c):
+        s = (c.astype(dtype) * check_points + cell + 0.5) / cells * total
+        pts = jnp.concatenate([traj, points_at_arclength(traj, cum, s)], axis=0)
+        world_min, self_min = trajectory_clearance(problem, pts)
+        return jnp.minimum(world_min, self_min)  # (T + check_points,)
+
+    def body(carry):
+        c, min_d, finite, _ = carry
+        clearance = clearance_of(c)
+        return (c + 1, jnp.minimum(min_d, jnp.min(clearance)),
+                finite & jnp.all(jnp.isfinite(clearance)), clearance[:traj.shape[0]])
+
+    # At least one chunk runs, so the initial values never survive.
+    _, min_d, finite_d, at_waypoints = jax.lax.while_loop(
+        lambda carry: carry[0] < chunks, body,
+        (jnp.zeros((), jnp.int32), jnp.full((), jnp.inf, dtype), jnp.ones((), bool),
+         jnp.zeros(traj.shape[:1], dtype)))
+    # Together with the waypoints no gap between checked configurations exceeds one cell.
+    spacing = total / cells
+    endpoints_free = (at_waypoints[0] >= 0.0) & (at_waypoints[-1] >= 0.0)
     lo, hi = problem.robot.lower, problem.robot.upper
     in_limits = jnp.all((traj >= lo) & (traj <= hi))
-    finite = jnp.all(jnp.isfinite(traj)) & jnp.all(jnp.isfinite(clearance))
+    finite = jnp.all(jnp.isfinite(traj)) & finite_d
     endpoints_ok = jnp.all(traj[0] == problem.start) & jnp.all(traj[-1] == problem.goal)
     free = min_d >= 0.0
     fine_enough = spacing <= resolution

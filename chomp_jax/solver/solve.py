@@ -26,7 +26,7 @@ from chomp_jax import _xla
 from chomp_jax.collision import CollisionBackend, get_backend
 from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.metric import make_metric
-from chomp_jax.solver.check import Check, fine_check, min_clearance
+from chomp_jax.solver.check import MAX_CHECK_CHUNKS, Check, fine_check, min_clearance
 from chomp_jax.solver.result import Result
 from chomp_jax.solver.rrt import GlobalPath, resample_path, rrt_connect
 from chomp_jax.solver.seeds import make_seeds, seeds_along
@@ -51,9 +51,6 @@ GLOBAL_BLOCKS = 5
 """Blocks the optimizer gets after a restart along a global path whose own waypoints passed
 the check; if no optimized seed passes by then, those waypoints are returned."""
 
-GLOBAL_CHECK_FACTOR = 4
-"""Global paths are long (they go around obstacles): their checks use this many times
-``check_points``, so that they meet ``check_resolution``."""
 
 
 class LoopState(NamedTuple):
@@ -99,6 +96,19 @@ def _where_seeds(mask: jax.Array, a: Any, b: Any) -> Any:
         lambda x, y: jnp.where(mask.reshape((-1,) + (1,) * (x.ndim - 1)), x, y), a, b)
 
 
+def _run_if(pred: jax.Array, fn: Callable[[Any], Any], x: Any) -> Any:
+    """``fn(x)`` where ``pred`` else ``x``, as a ``lax.while_loop`` that runs at most once.
+
+    Unlike ``lax.cond``, which ``jax.vmap`` turns into a select that evaluates both
+    branches for every member, a batched while loop runs its body only while some member's
+    predicate holds: under ``vmap`` ``fn`` costs nothing when no member needs it.
+    """
+    def body(carry):
+        return jnp.zeros_like(carry[0]), fn(carry[1])
+
+    return jax.lax.while_loop(lambda carry: carry[0], body, (pred, x))[1]
+
+
 def _status(check: Check, nonfinite: jax.Array, done: jax.Array) -> jax.Array:
     """The ``Status`` code of the returned seed, from its last check (first match wins)."""
     return jnp.select(
@@ -126,10 +136,11 @@ def solve(
     backend: str | CollisionBackend = "spheres",
     check_resolution: float = 0.005,
     check_points: int = 1024,
+    max_check_chunks: int = MAX_CHECK_CHUNKS,
     check_every: int = 10,
     cost_fn: Callable | None = None,
     restarts: bool = True,
-    seeding: str = "local",
+    seeding: str = "auto",
 ) -> Result:
     """Plan one problem with several seeds in one batch; return the best valid seed.
 
@@ -143,24 +154,29 @@ def solve(
         ``chomp_jax.collision.BACKENDS`` or a ``CollisionBackend``. The fine check always
         uses the exact ``"spheres"`` distances.
       check_resolution: largest per-joint step between configurations of the fine check.
-      check_points: static number of configurations added by the fine check
-        (``GLOBAL_CHECK_FACTOR`` times as many for trajectories seeded by the global stage).
+      check_points: static number of configurations per chunk of the fine check; a check
+        evaluates as many chunks as ``check_resolution`` needs on the path's length
+        (``chomp_jax.solver.check.fine_check``).
+      max_check_chunks: static largest number of chunks of one fine check; a path longer
+        than ``max_check_chunks * check_points * check_resolution`` (max-joint arclength)
+        ends ``CHECK_TOO_COARSE``.
       check_every: static iterations per block between checks.
       cost_fn: static optional ``f(problem, traj (T, dof)) -> (T,)`` per-waypoint state cost
         replacing the obstacle, self-collision and joint-limit costs (planners that do not
         differentiate it only, i.e. STOMP; it need not be differentiable).
       restarts: static; seeds that converge while still in collision restart from new
         random seeds (within the same iteration budget).
-      seeding: static; where the seeds come from. ``"local"`` (default): the straight line,
-        via-point and smooth random seeds (``make_seeds``). ``"graph"``: seeds along a path
-        of the global stage (``chomp_jax.solver.rrt``, checked at ``check_resolution``),
-        local seeds where it finds none. ``"auto"``: local seeds first; when after the
-        first block no seed is free even at its waypoints, or every ``AUTO_LATE_BLOCK``
-        blocks while none is valid, all seeds restart along a new global path. Under ``jax.vmap``
-        ``"auto"``'s branch becomes a select, so the global stage is computed for every
-        member. With a global path whose own waypoints pass the
-        check, the optimizer gets ``GLOBAL_BLOCKS`` blocks to return a smoother valid
-        trajectory, else those waypoints are returned (``seed_index`` −1).
+      seeding: static; where the seeds come from. ``"auto"`` (default): local seeds first;
+        when after the first block no seed is free even at its waypoints, or every
+        ``AUTO_LATE_BLOCK`` blocks while none is valid, all seeds restart along a new
+        global path (``chomp_jax.solver.rrt``, checked at ``check_resolution``). With a
+        global path whose own waypoints pass the check, the optimizer gets
+        ``GLOBAL_BLOCKS`` blocks to return a smoother valid trajectory, else those
+        waypoints are returned (``seed_index`` −1). Under ``jax.vmap`` the global stage
+        runs (for every member) only in blocks where some member needs it. ``"local"``:
+        only the straight line, via-point and smooth random seeds (``make_seeds``).
+        ``"graph"``: seeds along a global path from the start, local seeds where it finds
+        none.
 
     Returns:
       ``Result`` of the best seed.
@@ -192,7 +208,7 @@ def solve(
         traj = resample_path(found.path, num_waypoints)
         along = seeds_along(traj, problem, metric, k_along, num_seeds,
                             GLOBAL_SEED_SCALE * planner.seed_noise)
-        check = fine_check(problem, traj, check_resolution, GLOBAL_CHECK_FACTOR * check_points)
+        check = fine_check(problem, traj, check_resolution, check_points, max_check_chunks)
         return found.found, along, traj, check._replace(valid=check.valid & found.found)
 
     global0 = jnp.asarray(False)
@@ -211,22 +227,15 @@ def solve(
     def full(q):
         return jnp.concatenate([start_b, q, goal_b], axis=1)
 
-    def candidate_check(trajs, nonfinite, global_seeded):
+    def candidate_check(trajs, nonfinite):
         # Fine-check only the seed with the best clearance at its waypoints: one seed's
         # check per block instead of every seed's. The loop stops right after a check, so
         # the last check describes the returned trajectory and no final check is needed.
         coarse = jnp.where(nonfinite, -jnp.inf,
                            jax.vmap(lambda t: min_clearance(problem, t))(trajs))
         cand = jnp.argmax(coarse)
-        if seeding == "local":
-            check = fine_check(problem, trajs[cand], check_resolution, check_points)
-        else:
-            check = jax.lax.cond(
-                global_seeded,
-                lambda t: fine_check(problem, t, check_resolution,
-                                     GLOBAL_CHECK_FACTOR * check_points),
-                lambda t: fine_check(problem, t, check_resolution, check_points),
-                trajs[cand])
+        check = fine_check(problem, trajs[cand], check_resolution, check_points,
+                           max_check_chunks)
         return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
                 coarse[cand])
 
@@ -260,7 +269,7 @@ def solve(
 
     def one_block(s: LoopState) -> LoopState:
         s, _ = jax.lax.scan(one_iteration, s, s.block * check_every + jnp.arange(check_every))
-        check, cand, coarse = candidate_check(full(s.states.q), s.nonfinite, s.global_seeded)
+        check, cand, coarse = candidate_check(full(s.states.q), s.nonfinite)
         s = s._replace(block=s.block + 1, check=check, candidate=cand)
         if seeding == "auto":
             # No seed free even at its waypoints after the first block, or none valid after
@@ -269,7 +278,7 @@ def solve(
             need = ~check.valid & ~s.fallback_check.valid & (
                 ((s.block == 1) & (coarse < 0.0) & ~s.global_seeded)
                 | (s.block % AUTO_LATE_BLOCK == 0))
-            s = jax.lax.cond(need, restart_globally, lambda s: s, s)
+            s = _run_if(need, restart_globally, s)
             check = s.check
         if restarts:
             # Seeds that converged in collision start over from fresh random seeds.
