@@ -353,15 +353,16 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                       meta("running", list(kept.values())))
     written.append("metadata.json")
 
-    with signals_interrupt() as guard, report.JsonlAppender(results_path) as sink:
+    with signals_interrupt() as guard:
+        sink = report.JsonlAppender(results_path)
         try:
             invalid = [report.invalid_record(names[i], planner=pc.name, label=pc.label,
                                              joint_names=loaded.joint_names, error=msg)
                        for pc, _ in built for i, msg in sorted(loaded.failures.items())]
             for rec in invalid:
                 rec["config_hash"] = digest
-            sink.write(invalid)
             new += invalid
+            sink.write(invalid)
             with Progress(calls, "solving") as bar:
                 for pc, planner in built:
                     idx = np.asarray(todo[pc.label], dtype=np.int64)
@@ -387,8 +388,8 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                                    "waypoint_self_distance": (list(self_d) if has_self
                                                               else [None] * m),
                                    "config_hash": [digest] * m})
-                        sink.write(recs)
                         new.extend(recs)
+                        sink.write(recs)
 
                     out = runtime.solve_batched(sub, planner, keys[idx], opts,
                                                 batch_size=cfg.batch_size, mesh=mesh,
@@ -402,9 +403,12 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                                          "solve_time_total_s": float(np.sum(out.call_times_s))}
         except RunInterrupted as e:
             interrupted = e
+        finally:
+            sink.close()
         guard.armed = False  # from here on a signal waits for the files to be written
 
-        # Every (planner, problem) in config order: as if the run had gone in one go.
+        # Every (planner, problem) in config order: as if the run had gone in one go (also
+        # when interrupted, so that the file holds exactly what the summary counts).
         by_key = {**kept, **{(r["label"], r["problem"]): r for r in new}}
         records = [by_key[(lab, name)] for lab in labels for name in names
                    if (lab, name) in by_key]
@@ -433,8 +437,7 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                       f"{n_all * len(labels)} (problem, planner) results recorded. Continue "
                       f"with `chomp-jax run {cfg.source} --out {out_dir} --resume` (and the "
                       "same --set options).")
-        else:
-            report.write_jsonl(results_path, records)
+        report.write_jsonl(results_path, records)
         with open(os.path.join(out_dir, "summary.md"), "w", encoding="utf-8") as fh:
             fh.write(report.summary_markdown(rows, title=f"chomp-jax run: {cfg.source}",
                                              notes=notes, records=records,

@@ -195,9 +195,8 @@ class JsonlAppender:
         self._fh = open(path, "a", encoding="utf-8")  # noqa: SIM115 (closed by close())
 
     def write(self, records: Iterable[Mapping[str, Any]]) -> None:
-        """Append records, then flush and sync, so that they survive an interruption."""
-        for rec in records:
-            self._fh.write(json.dumps(rec, allow_nan=False) + "\n")
+        """Append records (one write call), then flush and sync them to disk."""
+        self._fh.write("".join(json.dumps(rec, allow_nan=False) + "\n" for rec in records))
         self._fh.flush()
         os.fsync(self._fh.fileno())
 

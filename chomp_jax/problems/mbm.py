@@ -54,9 +54,9 @@ def _load_yaml(path: str | Path) -> Mapping[str, Any]:
         raise InputError(f"cannot read: {e.strerror or e}", file=path) from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else None
-        raise InputError(f"not valid YAML ({getattr(e, 'problem', None) or e})", file=path,
-                         where=where) from None
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else None
+        what = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise InputError(f"not valid YAML: {what}", file=path, where=where) from None
     if not isinstance(data, Mapping):
         raise InputError(f"expected a YAML mapping, got {type(data).__name__}", file=path)
     return data

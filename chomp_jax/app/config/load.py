@@ -79,9 +79,18 @@ def load_config(path: str | os.PathLike[str], overrides: Sequence[str] = (), *,
         with open(file, encoding="utf-8") as fh:
             raw = yaml.safe_load(fh)
     except yaml.YAMLError as e:
-        raise ConfigError(f"not valid YAML: {e}", file=file) from None
+        raise ConfigError(f"not valid YAML{yaml_error_text(e)}", file=file) from None
     return config_from_dict({} if raw is None else raw, file=file, overrides=overrides,
                             registry=registry)
+
+
+def yaml_error_text(e: yaml.YAMLError) -> str:
+    """One line for a PyYAML error: `` at line L, column C: what``."""
+    mark = getattr(e, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    what = getattr(e, "problem", None) or str(e).splitlines()[0]
+    context = getattr(e, "context", None)
+    return f"{where}: {what}" + (f" ({context})" if context else "")
 
 
 def config_to_dict(cfg: Config) -> dict[str, Any]:
