@@ -88,7 +88,7 @@ def joint_limits(
       ValueError: a limit is not positive, NaN, or the shapes disagree.
     """
     arrs = [np.asarray(x, dtype=np.float64) for x in (velocity, acceleration, jerk)]
-    dof = max([a.shape[-1] for a in arrs if a.ndim] + [len(joint_names) or 1])
+    dof = len(joint_names) or next((a.shape[0] for a in arrs if a.ndim == 1), 1)
     out = []
     for kind, a in zip(KINDS, arrs, strict=True):
         if a.ndim > 1 or (a.ndim == 1 and a.shape[0] != dof):
@@ -118,7 +118,7 @@ def urdf_velocity_limits(urdf_path: str | Path) -> dict[str, float]:
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as e:
-        raise ValueError(f"{path}: cannot read URDF ({e})") from None
+        raise ValueError(f"{path}: cannot read URDF ({_one_line(e)})") from None
     out = {}
     for joint in root.iter("joint"):
         name, limit = joint.get("name"), joint.find("limit")
@@ -135,14 +135,19 @@ def urdf_velocity_limits(urdf_path: str | Path) -> dict[str, float]:
     return out
 
 
-def _section(value: Any, kind: str, names: Sequence[str], where: str) -> dict[str, float]:
-    """One kind's limits from a mapping, a list in joint order or a single number."""
+def _section(
+    value: Any, kind: str, names: Sequence[str], where: str, others: set[str]
+) -> dict[str, float]:
+    """One kind's limits from a mapping, a list in joint order or a single number.
+
+    A mapping may name joints in ``others`` (the robot's, not selected): they are skipped.
+    """
     if isinstance(value, Mapping):
-        unknown = [k for k in value if k not in names]
+        unknown = [k for k in value if k not in names and k not in others]
         if unknown:
             raise ValueError(f"{where}: {kind}: unknown joint {unknown[0]!r} "
                              f"(joints: {', '.join(names)})")
-        items = dict(value)
+        items = {k: v for k, v in value.items() if k in names}
     elif isinstance(value, Sequence) and not isinstance(value, str):
         if len(value) != len(names):
             raise ValueError(f"{where}: {kind}: {len(value)} values for {len(names)} joints "
@@ -201,6 +206,7 @@ def load_limits(
                              "velocity limit")
         joint_names = tuple(urdf_vel)
     names = tuple(joint_names)
+    known: set[str] = set()
     if urdf_path is not None:
         known = {j.get("name") for j in ET.parse(urdf_path).getroot().iter("joint")}
         absent = [n for n in names if n not in known]
@@ -218,7 +224,7 @@ def load_limits(
         try:
             data = yaml.safe_load(Path(yaml_path).read_text())
         except (OSError, yaml.YAMLError) as e:
-            raise ValueError(f"{yaml_path}: cannot read limits YAML ({e})") from None
+            raise ValueError(f"{yaml_path}: cannot read limits YAML ({_one_line(e)})") from None
         if data is None:
             data = {}
         if not isinstance(data, Mapping):
@@ -230,7 +236,7 @@ def load_limits(
         for kind, value in layer.items():
             if kind not in KINDS:
                 raise ValueError(f"{where}: unknown key {kind!r} (expected {', '.join(KINDS)})")
-            for n, v in _section(value, kind, names, where).items():
+            for n, v in _section(value, kind, names, where, known).items():
                 values[kind][n] = v
                 sources[kind][n] = where
 
@@ -240,7 +246,10 @@ def load_limits(
         for n in names:
             if n not in values[kind]:
                 if missing == "error":
-                    where = yaml_path if kind != "velocity" else urdf_path
+                    first, second = (urdf_path, yaml_path) if kind == "velocity" else (
+                        yaml_path, urdf_path)
+                    where = first if first is not None else second
+                    where = where if where is not None else "overrides"
                     raise ValueError(f"{where}: {kind}.{n}: no {kind} limit for joint {n!r} "
                                      "(give one, or load with missing='unbounded')")
                 unbounded.append(f"{kind}:{n}")
@@ -249,3 +258,8 @@ def load_limits(
                 row.append(values[kind][n])
         out[kind] = jnp.asarray(np.asarray(row), dtype=jnp.result_type(float))
     return JointLimits(**out, joint_names=names, unbounded=tuple(unbounded))
+
+
+def _one_line(error: Exception) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(error).split())

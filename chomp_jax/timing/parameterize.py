@@ -47,7 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax.timing.limits import JointLimits
-from chomp_jax.timing.spline import CubicSpline, fit_spline, spline_eval
+from chomp_jax.timing.spline import CubicSpline, fit_spline, spline_derivatives, spline_eval
 
 STATUS_NAMES = ("ok", "too_long", "nonfinite", "unbounded")
 """Status codes of ``TimedTrajectory.status``: 0 ok; 1 the duration exceeds the sample buffer
@@ -130,6 +130,10 @@ def path_grid(spline: CubicSpline, per_segment: int) -> jax.Array:
 def _topp(qd, qdd, s, vel, acc):
     """Discrete time-optimal x = ṡ² on the grid (backward reachability, forward greedy pass).
 
+    The control u_i = s̈ on [s_i, s_{i+1}] must satisfy the acceleration limits at both
+    ends of its interval, with x_i at s_i and x_{i+1} = x_i + 2 Δ_i u_i at s_{i+1} (toppra's
+    "interpolation" discretization), so the limits hold at every grid point on either side.
+
     Args:
       qd: (M, dof) q'(s_i).
       qdd: (M, dof) q''(s_i).
@@ -143,53 +147,61 @@ def _topp(qd, qdd, s, vel, acc):
     dtype = qd.dtype
     big = jnp.asarray(1e30, dtype)
     ds = jnp.diff(s)  # (M-1,)
-    tiny = 1e3 * jnp.finfo(dtype).eps * jnp.maximum(jnp.max(jnp.abs(qd)), 1e-30)
-    aqd = jnp.abs(qd)
-    moving = aqd > tiny  # joints whose velocity depends on ṡ here
-    finite_a = jnp.isfinite(acc)[None, :]
-    use = moving & finite_a
-    safe_qd = jnp.where(moving, qd, 1.0)
-    # u bounds of joint j at x: alpha + beta x <= u <= gamma + beta x (beta = delta).
-    alpha = jnp.where(use, -acc / jnp.abs(safe_qd), -big)
-    gamma = jnp.where(use, acc / jnp.abs(safe_qd), big)
-    beta = jnp.where(use, -qdd / safe_qd, 0.0)
-    # x bounds that do not involve u: velocity, and acceleration of joints with q' = 0.
+    scale = jnp.maximum(jnp.max(jnp.abs(qd)), 1e-30)
+    tiny = 1e3 * jnp.finfo(dtype).eps * scale
+    moving = jnp.abs(qd) > tiny  # (M, dof): joints whose velocity depends on ṡ here
+    # Acceleration rows per interval, |A u + B x_i| <= a: at s_i (A = q'_i, B = q''_i) and at
+    # s_{i+1} (A = q'_{i+1} + 2 Δ_i q''_{i+1}, B = q''_{i+1}).
+    a_rows = jnp.concatenate([qd[:-1], qd[1:] + 2.0 * ds[:, None] * qdd[1:]], axis=-1)
+    b_rows = jnp.concatenate([qdd[:-1], qdd[1:]], axis=-1)  # (M-1, 2 dof)
+    acc2 = jnp.concatenate([acc, acc])
+    finite_a = jnp.isfinite(acc2)[None, :]
+    has_u = jnp.abs(a_rows) > tiny
+    use = has_u & finite_a
+    safe_a = jnp.where(has_u, a_rows, 1.0)
+    # u bounds of each row at x: alpha + beta x <= u <= gamma + beta x.
+    alpha = jnp.where(use, -acc2 / jnp.abs(safe_a), -big)
+    gamma = jnp.where(use, acc2 / jnp.abs(safe_a), big)
+    beta = jnp.where(use, -b_rows / safe_a, 0.0)
+    # x bounds without u: velocity at s_i, and rows whose u coefficient vanishes.
     xv = jnp.min(jnp.where(moving & jnp.isfinite(vel), vel**2 / jnp.where(moving, qd, 1.0) ** 2,
-                           jnp.inf), axis=-1)
-    aqdd = jnp.abs(qdd)
-    xa0 = jnp.min(jnp.where(~moving & finite_a & (aqdd > 0),
-                            acc / jnp.where(aqdd > 0, aqdd, 1.0), jnp.inf), axis=-1)
-    # Acceleration pairs (k lower, m upper): (beta_k - beta_m) x <= gamma_m - alpha_k.
+                           jnp.inf), axis=-1)  # (M,)
+    ab = jnp.abs(b_rows)
+    xa0 = jnp.min(jnp.where(~has_u & finite_a & (ab > 0), acc2 / jnp.where(ab > 0, ab, 1.0),
+                            jnp.inf), axis=-1)  # (M-1,)
+    # Row pairs (k lower, m upper): (beta_k - beta_m) x <= gamma_m - alpha_k.
     coef = beta[:, :, None] - beta[:, None, :]
     rhs = gamma[:, None, :] - alpha[:, :, None]
     pos = coef > 0
     xaa = jnp.min(jnp.where(pos, rhs / jnp.where(pos, coef, 1.0), jnp.inf), axis=(-2, -1))
-    mvc = jnp.minimum(jnp.minimum(xv, xa0), jnp.minimum(xaa, _XMAX))  # (M,)
-    # Pairs with x + 2 Δ u >= 0 (can still stop within the step), per interval.
-    inv = 1.0 / (2.0 * ds)[:, None]  # (M-1, 1)
-    c1 = -inv - beta[:-1]
-    b1 = jnp.min(jnp.where(c1 > 0, gamma[:-1] / jnp.where(c1 > 0, c1, 1.0), jnp.inf), axis=-1)
-    cap = jnp.minimum(mvc[:-1], b1)  # (M-1,)
-    c2 = beta[:-1] + inv  # with x + 2 Δ u <= c_{i+1}
+    # With x + 2 Δ u >= 0 (u >= -x / (2 Δ)): (-1 / (2 Δ) - beta_m) x <= gamma_m.
+    inv = 1.0 / (2.0 * ds)  # (M-1,)
+    c1 = -inv[:, None] - beta
+    b1 = jnp.min(jnp.where(c1 > 0, gamma / jnp.where(c1 > 0, c1, 1.0), jnp.inf), axis=-1)
+    cap = jnp.minimum(jnp.minimum(xv[:-1], xa0), jnp.minimum(jnp.minimum(xaa, b1), _XMAX))
+    # With x + 2 Δ u <= c_{i+1}: (beta_k + 1 / (2 Δ)) x <= c_{i+1} / (2 Δ) - alpha_k.
+    c2 = beta + inv[:, None]
     pos2 = c2 > 0
     c2safe = jnp.where(pos2, c2, 1.0)
 
-    def backward(c_next, i):
-        b2 = (c_next * inv[i, 0] - alpha[i]) / c2safe[i]
-        c = jnp.minimum(cap[i], jnp.min(jnp.where(pos2[i], b2, jnp.inf)))
+    def backward(c_next, xs):
+        inv_i, alpha_i, c2_i, pos2_i, cap_i = xs
+        b2 = (c_next * inv_i - alpha_i) / c2_i
+        c = jnp.minimum(cap_i, jnp.min(jnp.where(pos2_i, b2, jnp.inf)))
         c = jnp.maximum(c, 0.0)
         return c, c
 
-    idx = jnp.arange(s.shape[0] - 1)
-    _, c_head = jax.lax.scan(backward, jnp.zeros((), dtype), idx, reverse=True)
+    _, c_head = jax.lax.scan(backward, jnp.zeros((), dtype), (inv, alpha, c2safe, pos2, cap),
+                             reverse=True)
     c = jnp.concatenate([c_head, jnp.zeros((1,), dtype)])
 
-    def forward(x, i):
-        u = jnp.minimum(jnp.min(gamma[i] + beta[i] * x), (c[i + 1] - x) * inv[i, 0])
-        x_next = jnp.clip(x + 2.0 * ds[i] * u, 0.0, c[i + 1])
+    def forward(x, xs):
+        inv_i, ds_i, gamma_i, beta_i, c_next = xs
+        u = jnp.minimum(jnp.min(gamma_i + beta_i * x), (c_next - x) * inv_i)
+        x_next = jnp.clip(x + 2.0 * ds_i * u, 0.0, c_next)
         return x_next, x_next
 
-    _, x_tail = jax.lax.scan(forward, jnp.zeros((), dtype), idx)
+    _, x_tail = jax.lax.scan(forward, jnp.zeros((), dtype), (inv, ds, gamma, beta, c[1:]))
     x = jnp.concatenate([jnp.zeros((1,), dtype), x_tail])
     unbounded = jnp.any((c >= 0.5 * _XMAX) & jnp.any(moving, axis=-1))
     return x, unbounded
@@ -207,17 +219,29 @@ def _profile(x: jax.Array, s: jax.Array) -> _Profile:
     return _Profile(t, s, v, u, big_s)
 
 
-def _eval_profile(p: _Profile, t: jax.Array):
-    """s, ṡ, s̈ and ∫s of the TOPP profile at times t (any, clipped outside [0, D])."""
+def _eval_profile(p: _Profile, t: jax.Array, at: jax.Array | None = None):
+    """s, ṡ, s̈ and ∫s of the TOPP profile at times t.
+
+    Args:
+      p: the profile.
+      t: (N,) times (any; before 0 the path is at its start, after D at its end).
+      at: (N,) times that select the piece (interval, or before/after) whose polynomial is
+        evaluated at t; default t. With ``at`` inside a piece and t at its ends, the values
+        are the piece's one-sided limits.
+
+    Returns:
+      s, ṡ, s̈, ∫_0^t s, each (N,).
+    """
+    at = t if at is None else at
     dur = p.t[-1]
-    tc = jnp.clip(t, 0.0, dur)
-    i = jnp.clip(jnp.searchsorted(p.t, tc, side="right") - 1, 0, p.t.shape[0] - 2)
-    tau = tc - p.t[i]
+    i = jnp.clip(jnp.searchsorted(p.t, jnp.clip(at, 0.0, dur), side="right") - 1, 0,
+                 p.t.shape[0] - 2)
+    tau = jnp.clip(t, 0.0, dur) - p.t[i]
     s = p.s[i] + p.v[i] * tau + 0.5 * p.u[i] * tau**2
     sd = p.v[i] + p.u[i] * tau
     sdd = p.u[i]
     big = p.big_s[i] + p.s[i] * tau + 0.5 * p.v[i] * tau**2 + p.u[i] * tau**3 / 6.0
-    before, after = t < 0.0, t > dur
+    before, after = at < 0.0, at > dur
     s = jnp.where(before, 0.0, jnp.where(after, 1.0, s))
     sd = jnp.where(before | after, 0.0, sd)
     sdd = jnp.where(before | after, 0.0, sdd)
@@ -225,25 +249,24 @@ def _eval_profile(p: _Profile, t: jax.Array):
     return s, sd, sdd, big
 
 
-def _filtered(p: _Profile, w: jax.Array, t: jax.Array):
+def _filtered(p: _Profile, w: jax.Array, t: jax.Array, at: jax.Array | None = None):
     """s, ṡ, s̈, s⃛ of the profile after a moving average of ṡ over a window w (0: none)."""
-    s1, sd1, sdd1, big1 = _eval_profile(p, t)
-    s0, sd0, sdd0, big0 = _eval_profile(p, t - w)
+    at = t if at is None else at
+    s1, sd1, sdd1, big1 = _eval_profile(p, t, at)
+    s0, sd0, sdd0, big0 = _eval_profile(p, t - w, at - w)
     wpos = w > 0
     ws = jnp.where(wpos, w, 1.0)
     s = jnp.where(wpos, (big1 - big0) / ws, s1)
     sd = jnp.where(wpos, (s1 - s0) / ws, sd1)
     sdd = jnp.where(wpos, (sd1 - sd0) / ws, sdd1)
     sddd = jnp.where(wpos, (sdd1 - sdd0) / ws, 0.0)
-    return jnp.clip(s, 0.0, 1.0), sd, sdd, sddd
+    s = jnp.where(t >= p.t[-1] + w, 1.0, jnp.where(t <= 0.0, 0.0, jnp.clip(s, 0.0, 1.0)))
+    return s, sd, sdd, sddd
 
 
 def _joint_derivatives(spline: CubicSpline, s, sd, sdd, sddd):
     """q, q̇, q̈, q⃛ of q(s(t)) by the chain rule, (N, dof) each."""
-    q = spline_eval(spline, s, 0)
-    d1 = spline_eval(spline, s, 1)
-    d2 = spline_eval(spline, s, 2)
-    d3 = spline_eval(spline, s, 3)
+    q, d1, d2, d3 = spline_derivatives(spline, s)
     sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
     qd = d1 * sd
     qdd = d2 * sd**2 + d1 * sdd
@@ -344,9 +367,12 @@ def time_parameterize(
     dur_f = prof.t[-1] + w
 
     # 3. Verify at every breakpoint and between consecutive ones, then scale time uniformly.
+    # The filtered profile is one polynomial between consecutive breakpoints (the knot
+    # times and the knot times + w): check each piece at both ends (one-sided) and middle.
     events = jnp.sort(jnp.concatenate([prof.t, prof.t + w]))
-    checks = jnp.concatenate([events, 0.5 * (events[1:] + events[:-1])])
-    _, qd, qdd, qddd = _joint_derivatives(spline, *_filtered(prof, w, checks))
+    mid = 0.5 * (events[1:] + events[:-1])
+    checks = jnp.concatenate([events[:-1], mid, events[1:]])
+    _, qd, qdd, qddd = _joint_derivatives(spline, *_filtered(prof, w, checks, jnp.tile(mid, 3)))
     pv, pa, pj = (jnp.max(jnp.abs(a), axis=0) for a in (qd, qdd, qddd))
     rv, ra, rj = (jnp.max(_ratio(p, lim)) for p, lim in ((pv, vel), (pa, acc), (pj, jrk)))
     rho = 1.0 - margin

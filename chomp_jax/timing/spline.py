@@ -127,7 +127,7 @@ def spline_eval(spline: CubicSpline, s: jax.Array, order: int = 0) -> jax.Array:
         raise ValueError(f"order: expected 0..3, got {order}")
     knots, coeffs = spline
     s = jnp.clip(jnp.asarray(s, knots.dtype), 0.0, 1.0)
-    seg = jnp.clip(jnp.searchsorted(knots, s, side="right") - 1, 0, knots.shape[0] - 2)
+    seg = _segment(knots, s)
     h = (s - knots[seg])[..., None]
     c = coeffs[seg]  # (..., 4, dof)
     c0, c1, c2, c3 = c[..., 0, :], c[..., 1, :], c[..., 2, :], c[..., 3, :]
@@ -141,16 +141,33 @@ def spline_eval(spline: CubicSpline, s: jax.Array, order: int = 0) -> jax.Array:
 
 
 def spline_derivatives(spline: CubicSpline, s: jax.Array) -> jax.Array:
-    """q, q', q'', q''' at path parameters s in one pass.
+    """The spline and its first three derivatives at path parameters s (one segment lookup).
 
     Args:
       spline: a ``CubicSpline`` (unbatched).
-      s: (N,) path parameters.
+      s: (...) path parameters; clipped to [0, 1].
 
     Returns:
-      (4, N, dof): position and the first three derivatives with respect to s.
+      (4, ..., dof): q, dq/ds, d²q/ds², d³q/ds³.
     """
-    return jnp.stack([spline_eval(spline, s, k) for k in range(4)])
+    knots, coeffs = spline
+    s = jnp.clip(jnp.asarray(s, knots.dtype), 0.0, 1.0)
+    seg = _segment(knots, s)
+    h = (s - knots[seg])[..., None]
+    c = coeffs[seg]
+    c0, c1, c2, c3 = c[..., 0, :], c[..., 1, :], c[..., 2, :], c[..., 3, :]
+    return jnp.stack([
+        c0 + h * (c1 + h * (c2 + h * c3)),
+        c1 + h * (2.0 * c2 + 3.0 * h * c3),
+        2.0 * c2 + 6.0 * h * c3,
+        6.0 * c3 + 0.0 * h,
+    ])
+
+
+def _segment(knots: jax.Array, s: jax.Array) -> jax.Array:
+    """Index k of the segment holding each s: s_k <= s < s_{k+1} (the last holds s = 1)."""
+    seg = jnp.searchsorted(knots, s, side="right", method="compare_all") - 1
+    return jnp.clip(seg, 0, knots.shape[0] - 2)
 
 
 def spline_points(
