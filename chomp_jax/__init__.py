@@ -27,11 +27,19 @@ from chomp_jax.solver import (
     status_name,
     validate_inputs,
 )
+from chomp_jax.timing import (
+    JointLimits,
+    TimedTrajectory,
+    load_limits,
+    spline_points,
+    time_parameterize,
+)
 
 __all__ = [
     "STATUS_NAMES",
     "Check",
     "Chomp",
+    "JointLimits",
     "PlanContext",
     "Planner",
     "Problem",
@@ -39,19 +47,23 @@ __all__ = [
     "Robot",
     "Status",
     "Stomp",
+    "TimedTrajectory",
     "chomp_optax_chain",
     "covariant_preconditioner",
     "fine_check",
     "hyper_grid",
     "jit_solve",
+    "load_limits",
     "make_seeds",
     "planar_arm",
     "point_robot",
     "problem_axes",
     "scale_to_max_abs",
     "solve",
+    "spline_points",
     "stack_problems",
     "status_message",
     "status_name",
+    "time_parameterize",
     "validate_inputs",
 ]

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS: dict[float, tuple[str, ...]] = {
     0: ("chomp_jax._pytree", "chomp_jax.numerics", "chomp_jax._xla", "chomp_jax.data"),
     1: ("chomp_jax.linalg.*", "chomp_jax.smoothness", "chomp_jax.geometry.*"),
-    2: ("chomp_jax.robots.*", "chomp_jax.trajectory"),
+    2: ("chomp_jax.robots.*", "chomp_jax.trajectory", "chomp_jax.timing.*"),
     3: ("chomp_jax.problems.*", "chomp_jax.collision.*"),
     4: ("chomp_jax.costs",),
     5: ("chomp_jax.planners.*",),

@@ -39,6 +39,7 @@ V_URDF = [2.3925] * 4 + [2.871] * 3
 A_PANDA = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]
 J_PANDA = [7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]
 LIMITS = joint_limits(V_URDF, A_PANDA, J_PANDA, JOINTS)  # the Panda's, without the files
+TP = jax.jit(time_parameterize, static_argnames=("dt", "num_samples", "max_duration", "grid"))
 FD_TOL = 1e-6  # relative: finite differences at 1 kHz may exceed a limit by at most this
 
 # A real Panda result: chomp_jax.solve(problem, Chomp(), key(0), num_waypoints=32,
@@ -318,18 +319,17 @@ def test_against_toppra_time_optimal_duration():
 
 def test_real_panda_path_limits_at_1khz_and_toppra():
     dt = 1e-3
-    tr = jax.jit(lambda w: time_parameterize(w, LIMITS, dt))(jnp.asarray(PANDA_BOX_0001))
+    tr = TP(jnp.asarray(PANDA_BOX_0001), LIMITS, dt)
     assert bool(tr.ok)
     q = valid_samples(tr)["position"]
     rv, ra, rj = fd_ratios(q, LIMITS, dt)
     assert max(rv.max(), ra.max(), rj.max()) <= 1 + FD_TOL
     opt = toppra_duration(PANDA_BOX_0001, LIMITS)
-    nojerk = time_parameterize(jnp.asarray(PANDA_BOX_0001),
-                               LIMITS.replace(jerk=jnp.full(7, jnp.inf)), dt)
+    nojerk = TP(jnp.asarray(PANDA_BOX_0001), LIMITS.replace(jerk=jnp.full(7, jnp.inf)), dt)
     assert opt * (1 - 2e-3) <= float(nojerk.duration) <= 1.10 * opt
     assert float(tr.duration) >= opt * (1 - 2e-3)
     # 10 ms control period: same motion, duration rounded up to a whole period.
-    tr10 = time_parameterize(jnp.asarray(PANDA_BOX_0001), LIMITS, 0.01)
+    tr10 = TP(jnp.asarray(PANDA_BOX_0001), LIMITS, 0.01)
     assert float(tr.duration) - 1e-9 <= float(tr10.duration) <= float(tr.duration) + 0.01 + 1e-9
     assert int(tr10.length) == round(float(tr10.duration) / 0.01) + 1
 
@@ -337,8 +337,8 @@ def test_real_panda_path_limits_at_1khz_and_toppra():
 def test_tight_jerk_limit_binds_and_holds():
     wp = jnp.asarray(random_paths(1, seed=7)[0])
     tight = LIMITS.replace(jerk=jnp.full(7, 60.0))
-    tr = time_parameterize(wp, tight, 1e-3)
-    loose = time_parameterize(wp, LIMITS, 1e-3)
+    tr = TP(wp, tight, 1e-3)
+    loose = TP(wp, LIMITS, 1e-3)
     assert bool(tr.ok) and float(tr.duration) > float(loose.duration)
     rv, ra, rj = fd_ratios(valid_samples(tr)["position"], tight, 1e-3)
     assert max(rv.max(), ra.max(), rj.max()) <= 1 + FD_TOL
@@ -348,29 +348,29 @@ def test_tight_jerk_limit_binds_and_holds():
 def test_vmap_equals_per_path():
     paths, batch = timed_batch(1e-3, True)
     for i in (0, 3):
-        one = jax.device_get(time_parameterize(jnp.asarray(paths[i]), LIMITS, 1e-3))
+        one = jax.device_get(TP(jnp.asarray(paths[i]), LIMITS, 1e-3))
         for name, a, b in zip(one._fields, one, unbatch(batch, i), strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9, err_msg=name)
 
 
 def test_status_codes_and_errors():
     wp = jnp.asarray(random_paths(1, seed=1)[0])
-    short = time_parameterize(wp, LIMITS, 0.01, num_samples=20)
+    short = TP(wp, LIMITS, 0.01, num_samples=20)
     assert STATUS_NAMES[int(short.status)] == "too_long" and not bool(short.ok)
     assert short.position.shape == (20, 7) and int(short.length) == 20
-    nan = time_parameterize(wp.at[3, 2].set(jnp.nan), LIMITS, 0.01)
+    nan = TP(wp.at[3, 2].set(jnp.nan), LIMITS, 0.01)
     assert STATUS_NAMES[int(nan.status)] == "nonfinite"
     free = joint_limits(jnp.inf, jnp.inf)
     free = free.replace(velocity=jnp.full(7, jnp.inf), acceleration=jnp.full(7, jnp.inf),
                         jerk=jnp.full(7, jnp.inf))
-    assert STATUS_NAMES[int(time_parameterize(wp, free, 0.01).status)] == "unbounded"
+    assert STATUS_NAMES[int(TP(wp, free, 0.01).status)] == "unbounded"
     # One joint unbounded is fine when the others limit the path.
     one_free = LIMITS.replace(velocity=LIMITS.velocity.at[0].set(jnp.inf),
                               acceleration=LIMITS.acceleration.at[0].set(jnp.inf))
-    tr = time_parameterize(wp, one_free, 0.01)
+    tr = TP(wp, one_free, 0.01)
     assert bool(tr.ok) and float(tr.velocity_ratio[0]) == 0.0
     # Standing still takes no time beyond the jerk filter.
-    still = time_parameterize(jnp.zeros((32, 7)) + 0.3, LIMITS, 0.01)
+    still = TP(jnp.zeros((32, 7)) + 0.3, LIMITS, 0.01)
     assert bool(still.ok) and float(still.duration) <= 0.01
     with pytest.raises(ValueError, match="limits.velocity: must be positive"):
         time_parameterize(wp, LIMITS.replace(velocity=-LIMITS.velocity), 0.01)
@@ -384,7 +384,7 @@ def test_float32_path_is_timed():
     wp = jnp.asarray(random_paths(1, seed=2)[0], jnp.float32)
     lim32 = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), LIMITS)
     tr = jax.jit(lambda w: time_parameterize(w, lim32, 0.01))(wp)
-    ref = time_parameterize(jnp.asarray(wp, jnp.float64), LIMITS, 0.01)
+    ref = TP(jnp.asarray(wp, jnp.float64), LIMITS, 0.01)
     assert tr.position.dtype == jnp.float32 and bool(tr.ok)
     assert abs(float(tr.duration) - float(ref.duration)) <= 0.0100001
     assert np.all(np.asarray(tr.velocity_ratio) <= 1 + 1e-4)
