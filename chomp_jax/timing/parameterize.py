@@ -20,9 +20,12 @@ Method, in three stages:
 2. **Jerk limit by a moving-average (FIR) filter of ṡ(t)** (Biagiotti & Melchiorri 2012):
    ṡ_f(t) = (s(t) − s(t − w)) / w. The filtered profile keeps the same path, ends at rest
    with zero acceleration at both ends (ṡ = s̈ = 0), lasts exactly w longer, and bounds
-   s⃛ by the jumps of s̈ divided by w. The window is w = 2 max_j a_j / j_j (the time to swing
-   an acceleration limit to its opposite at the jerk limit); with an unbounded jerk, w = 0
-   and the profile is the TOPP one (the acceleration then jumps at the endpoints).
+   s⃛ by the jumps of s̈ divided by w. The first window is w₀ = 2 max_j a_j / j_j (the time
+   to swing an acceleration limit to its opposite at the jerk limit); since the switching
+   term q' s⃛ of the jerk scales as 1 / w, one refinement w₁ = w₀ · r_j (r_j: the jerk
+   ratio found with w₀, clipped to [1/4, 4]) is verified too and the shorter motion kept.
+   With an unbounded jerk, w = 0 and the profile is the TOPP one (the acceleration then
+   jumps at the endpoints).
 3. **Verification and uniform time scaling.** The exact derivatives of q(s_f(t)) (chain rule
    with the spline's q', q'', q''') are evaluated at every breakpoint of the piecewise
    profile and between consecutive ones; if a ratio |q̇|/v, |q̈|/a or |q⃛|/j exceeds
@@ -321,8 +324,8 @@ def time_parameterize(
       num_samples: static number S of output samples (overrides ``max_duration``).
       grid: static TOPP grid intervals per spline segment (M = (T - 1) · grid + 1 points).
       margin: the verified peaks are scaled to at most (1 - margin) of each limit.
-      jerk_window: the FIR filter length w in seconds; None: 2 max_j a_j / j_j (0 when the
-        jerk is unbounded).
+      jerk_window: the FIR filter length w in seconds, used as is; None: 2 max_j a_j / j_j
+        and one refinement from the verified jerk (0 when the jerk is unbounded).
       knots: static knot choice of ``fit_spline`` (when ``path`` is waypoints).
       bc: static boundary condition of ``fit_spline`` (when ``path`` is waypoints).
 
@@ -361,23 +364,36 @@ def time_parameterize(
     # 2. FIR window for the jerk limit.
     if jerk_window is None:
         ratio = jnp.where(jnp.isfinite(jrk) & jnp.isfinite(acc), acc / jrk, 0.0)
-        w = 2.0 * jnp.max(ratio)
+        w0 = 2.0 * jnp.max(ratio)
     else:
-        w = jnp.asarray(jerk_window, dtype)
-    dur_f = prof.t[-1] + w
+        w0 = jnp.asarray(jerk_window, dtype)
+    rho = 1.0 - margin
 
     # 3. Verify at every breakpoint and between consecutive ones, then scale time uniformly.
-    # The filtered profile is one polynomial between consecutive breakpoints (the knot
-    # times and the knot times + w): check each piece at both ends (one-sided) and middle.
-    events = jnp.sort(jnp.concatenate([prof.t, prof.t + w]))
-    mid = 0.5 * (events[1:] + events[:-1])
-    checks = jnp.concatenate([events[:-1], mid, events[1:]])
-    _, qd, qdd, qddd = _joint_derivatives(spline, *_filtered(prof, w, checks, jnp.tile(mid, 3)))
-    pv, pa, pj = (jnp.max(jnp.abs(a), axis=0) for a in (qd, qdd, qddd))
-    rv, ra, rj = (jnp.max(_ratio(p, lim)) for p, lim in ((pv, vel), (pa, acc), (pj, jrk)))
-    rho = 1.0 - margin
-    k = jnp.maximum(1.0, jnp.maximum(jnp.maximum(rv / rho, jnp.sqrt(ra / rho)),
-                                     jnp.cbrt(rj / rho)))
+    def verify(w):
+        # The filtered profile is one polynomial between consecutive breakpoints (the knot
+        # times and the knot times + w): check each piece at both ends (one-sided) and middle.
+        events = jnp.sort(jnp.concatenate([prof.t, prof.t + w]))
+        mid = 0.5 * (events[1:] + events[:-1])
+        checks = jnp.concatenate([events[:-1], mid, events[1:]])
+        _, qd, qdd, qddd = _joint_derivatives(spline,
+                                              *_filtered(prof, w, checks, jnp.tile(mid, 3)))
+        peaks = tuple(jnp.max(jnp.abs(a), axis=0) for a in (qd, qdd, qddd))
+        rv, ra, rj = (jnp.max(_ratio(p, lim)) for p, lim in zip(peaks, (vel, acc, jrk),
+                                                                   strict=True))
+        k = jnp.maximum(1.0, jnp.maximum(jnp.maximum(rv / rho, jnp.sqrt(ra / rho)),
+                                         jnp.cbrt(rj / rho)))
+        return peaks, rj, k, k * (prof.t[-1] + w)
+
+    # The switching term q' s⃛ of the jerk scales as 1 / w: one refinement of the window
+    # from the first check's jerk ratio; the shorter of the two motions is kept.
+    first = verify(w0)
+    w1 = jnp.where(jerk_window is None, w0 * jnp.clip(first[1] / rho, 0.25, 4.0), w0)
+    second = verify(w1)
+    take = second[3] < first[3]
+    w = jnp.where(take, w1, w0)
+    (pv, pa, pj), _, k, _ = jax.tree.map(lambda a, b: jnp.where(take, a, b), second, first)
+    dur_f = prof.t[-1] + w
     steps = jnp.ceil(k * dur_f / dt - 1e-9)
     duration = steps * dt
     k = jnp.where(dur_f > 0, duration / jnp.where(dur_f > 0, dur_f, 1.0), 1.0)
@@ -387,6 +403,13 @@ def time_parameterize(
     time = (n * dt).astype(dtype)
     q, qd_s, qdd_s, qddd_s = _joint_derivatives(spline, *_filtered(prof, w, time / k))
     moving = (time < duration)[:, None]
+    # Start and goal exactly (the fine check compares endpoints bit for bit).
+    if isinstance(path, CubicSpline):
+        first, last = spline_eval(spline, jnp.zeros((), dtype)), spline_eval(spline, jnp.ones(
+            (), dtype))
+    else:
+        first, last = jnp.asarray(path, dtype)[0], jnp.asarray(path, dtype)[-1]
+    q = jnp.where(moving, q, last).at[0].set(first)
     qd_s = jnp.where(moving, qd_s / k, 0.0)
     qdd_s = jnp.where(moving, qdd_s / k**2, 0.0)
     qddd_s = jnp.where(moving, qddd_s / k**3, 0.0)

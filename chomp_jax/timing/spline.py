@@ -181,7 +181,8 @@ def spline_points(
 
     With ``spacing="uniform"`` the samples are at s = i / (num_points - 1); when
     (num_points - 1) is a multiple of (T - 1) and ``knots="uniform"``, every waypoint is
-    one of the samples. With ``spacing="arclength"`` consecutive samples are (nearly)
+    one of the samples; the first and last samples are the first and last waypoints exactly.
+    With ``spacing="arclength"`` consecutive samples are (nearly)
     equally far apart in the max-norm over joints (the fine check's measure: the largest
     per-joint step), found on a grid 8× finer than ``num_points`` and evaluated exactly
     on the spline. Either way every sample lies on the curve ``time_parameterize`` follows.
@@ -215,4 +216,7 @@ def spline_points(
         s = jnp.where(total > 0, jnp.interp(target, arc, fine),
                       jnp.linspace(0.0, 1.0, num_points, dtype=dtype))
         s = s.at[0].set(0.0).at[-1].set(1.0)
-    return spline_eval(spline, s), s
+    points = spline_eval(spline, s)
+    # The ends are the waypoints bit for bit (the fine check compares them exactly).
+    y = jnp.asarray(waypoints, points.dtype)
+    return points.at[0].set(y[0]).at[-1].set(y[-1]), s
