@@ -3,9 +3,18 @@
 ``load_limits`` reads velocity limits from a URDF and acceleration/jerk limits from a YAML
 file; ``spline_points`` samples the C² spline through a planner's waypoints (the curve the
 fine check validates); ``time_parameterize`` times that curve under the limits at a control
-period (TOPP + FIR jerk filter + verified time scaling), jitted and vmappable.
+period (TOPP + FIR jerk filter + verified time scaling), jitted and vmappable;
+``write_moveit_yaml`` / ``write_csv`` / ``write_npz`` export one timed trajectory.
 """
 
+from chomp_jax.timing.export import (
+    moveit_trajectory,
+    read_csv,
+    read_moveit_yaml,
+    write_csv,
+    write_moveit_yaml,
+    write_npz,
+)
 from chomp_jax.timing.limits import JointLimits, joint_limits, load_limits, urdf_velocity_limits
 from chomp_jax.timing.parameterize import (
     STATUS_NAMES,
@@ -31,7 +40,10 @@ __all__ = [
     "fit_spline",
     "joint_limits",
     "load_limits",
+    "moveit_trajectory",
     "path_grid",
+    "read_csv",
+    "read_moveit_yaml",
     "spline_derivatives",
     "spline_eval",
     "spline_points",
@@ -39,4 +51,7 @@ __all__ = [
     "time_parameterize",
     "urdf_velocity_limits",
     "valid_samples",
+    "write_csv",
+    "write_moveit_yaml",
+    "write_npz",
 ]
