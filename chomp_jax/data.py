@@ -2,7 +2,8 @@
 
 The root folder (holding ``motionbenchmaker/``) is taken from the environment variable
 ``CHOMP_JAX_DATA``; without it, ``../shared/data`` relative to the repository root is used
-when it exists.
+when it exists. ``InputError`` is the one-line error of a bad user data file (robot, scene or
+request), raised by the loaders and reported by the command line with exit status 2.
 """
 
 from __future__ import annotations

@@ -1,8 +1,12 @@
 """The commands behind ``chomp-jax run`` and ``chomp-jax sweep``: config -> runtime -> files.
 
-``build_problems`` turns a config's problem section into a ``runtime.ProblemSet``;
-``run_command`` and ``sweep_command`` solve through ``chomp_jax.runtime`` and write the
-results files, the Markdown summary, metadata and plots (``report``, ``plots``).
+``load_problems`` turns a config's problem section into a ``runtime.ProblemSet`` of the
+problems that can be planned and a one-line message for each that cannot (``build_problems``:
+all or an error); ``run_command`` and ``sweep_command`` solve through ``chomp_jax.runtime``
+and write the results files, the Markdown summary, metadata and plots (``report``,
+``plots``) into a folder checked by ``app.output``. ``run_command`` streams
+``results.jsonl`` (one append per finished compiled call), writes the summary and metadata
+on SIGINT / SIGTERM too, and resumes an interrupted run.
 """
 
 from __future__ import annotations
