@@ -88,8 +88,7 @@ def self_collision_costs(problem: Any, traj: jax.Array, clearance: jax.Array) ->
     if robot.self_pairs.shape[0] == 0:
         return jnp.zeros(traj.shape[:1], traj.dtype)
     dt = 1.0 / (traj.shape[0] - 1)
-    d = robot.self_distances(robot.sphere_centers(traj))
-    return jnp.sum(obstacle_potential(d, clearance), axis=-1) * dt
+    return robot.self_cost(robot.sphere_centers(traj), clearance, obstacle_potential) * dt
 
 
 def joint_limit_costs(problem: Any, traj: jax.Array, margin: float = 0.0) -> jax.Array:

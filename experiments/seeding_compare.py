@@ -91,7 +91,7 @@ def main() -> None:
                 f"{np.median(sm) if sm else float('nan'):.0f} | {compile_s[setting]:.1f} |")
         print(table[-2] + "\n" + table[-1], flush=True)
     print("\n| scene | seeding | n | solved | confirmed | median s | p95 s | global stage ran |"
-          " fallbacks | median ∫‖q''‖² | compile s |\n|---|---|---|---|---|---|---|---|---|---|---|")
+          " fallbacks | median ∫‖q''‖² | compile s |\n" + "|---" * 11 + "|")
     print("\n".join(table))
     if args.out:
         with open(args.out, "w") as f:

@@ -57,3 +57,61 @@ def test_panda_blocks_equal_gather_values_and_gradients():
     np.testing.assert_allclose(d1, d2, rtol=0, atol=1e-12)
     np.testing.assert_allclose(g1, g2, rtol=1e-10, atol=1e-12)
     assert np.any(np.asarray(d1) < 0.05)  # the comparison covers active pairs
+
+
+def _np_self_cost(centers, radii, pairs, eps):
+    """Σ_p c(d_p, ε_p) in NumPy (CHOMP's potential), per configuration."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = np.linalg.norm(centers[:, i] - centers[:, j], axis=-1) - radii[i] - radii[j]
+    c = np.where(d < 0, -d + 0.5 * eps, np.where(d < eps, 0.5 * (d - eps) ** 2 / eps, 0.0))
+    return c.sum(axis=-1)
+
+
+@pytest.mark.skipif(not os.path.isdir(PANDA), reason="MotionBenchMaker data missing")
+@pytest.mark.parametrize("name", ["panda", "baxter"])
+def test_self_cost_blocks_and_dense_match_numpy_with_caps(name):
+    from chomp_jax.costs import obstacle_potential
+    from chomp_jax.robots.mujoco_robot import load_robot
+    from chomp_jax.robots.robot_model import self_pair_caps, self_pair_ranges
+
+    robot, host = load_robot(os.path.join(SHARED_MBM, name))
+    # Panda pairs form a few link blocks, Baxter's 263 would not: the dense Gram path.
+    assert bool(robot.self_blocks) == (name == "panda")
+    caps = self_pair_caps(self_pair_ranges(host)[1])
+    np.testing.assert_allclose(np.asarray(robot.self_cap), caps, rtol=1e-6)
+    q = jax.random.uniform(jax.random.key(1), (6, robot.dof), minval=robot.lower,
+                           maxval=robot.upper)
+    centers = np.asarray(robot.sphere_centers(q), np.float64)
+    ref = _np_self_cost(centers, np.asarray(robot.radii, np.float64),
+                        np.asarray(robot.self_pairs), np.minimum(0.1, caps))
+    got = jax.jit(lambda x: robot.self_cost(robot.sphere_centers(x), 0.1, obstacle_potential))(q)
+    np.testing.assert_allclose(np.asarray(got), ref, rtol=2e-4, atol=1e-4)
+    assert np.sum(ref > 0) >= 3  # random configurations bring pairs inside the clearance
+    # The gradient of the dense/blocks path equals the gather path's (autodiff of NumPy's
+    # formula in JAX).
+    gather = dataclasses.replace(robot, self_blocks=())
+
+    def ref_cost(r, x):
+        d = r.self_distances(r.sphere_centers(x))
+        return jnp.sum(obstacle_potential(d, jnp.minimum(0.1, r.self_cap)))
+
+    def path_cost(r, x):
+        return jnp.sum(r.self_cost(r.sphere_centers(x), 0.1, obstacle_potential))
+
+    g_ref = jax.grad(ref_cost, argnums=1)(gather, q)
+    g = jax.grad(path_cost, argnums=1)(robot, q)
+    np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=2e-3, atol=2e-3)
+
+
+@pytest.mark.skipif(not os.path.isdir(PANDA), reason="MotionBenchMaker data missing")
+def test_self_pair_ranges_match_the_jax_kinematics():
+    from chomp_jax.robots.mujoco_robot import load_robot
+    from chomp_jax.robots.robot_model import sample_configurations, self_pair_ranges
+
+    robot, host = load_robot(PANDA)
+    dmin, dmax = self_pair_ranges(host, num_samples=50, seed=3)
+    q = sample_configurations(host, 50, seed=3)
+    d = np.asarray(robot.self_distances(robot.sphere_centers(jnp.asarray(q, jnp.float32))))
+    np.testing.assert_allclose(dmin, d.min(0), atol=1e-5)
+    np.testing.assert_allclose(dmax, d.max(0), atol=1e-5)
+    assert np.all((q >= host.lower) & (q <= host.upper))

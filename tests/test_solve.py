@@ -386,9 +386,18 @@ def test_overflow_during_chomp_ends_nonfinite():
     loop (every seed is the straight line, so none is valid before the first step)."""
     planner = Chomp(step_size=1e300, max_update=1e300, seed_noise=0.0)
     validate_inputs(straight_seed_problem(), planner, T, S)
-    res = solve_jit(straight_seed_problem(), planner, jax.random.PRNGKey(0))
+    local = jax.jit(partial(solve, num_waypoints=T, num_seeds=S, seeding="local"))
+    res = local(straight_seed_problem(), planner, jax.random.PRNGKey(0))
     assert not bool(res.success)
     assert status_name(res.status) == "nonfinite", status_name(res.status)
+    # With the global stage (the default), the global path's own waypoints may come back,
+    # never an optimized (non-finite) seed, and only if they pass the check.
+    res = solve_jit(straight_seed_problem(), planner, jax.random.PRNGKey(0))
+    if bool(res.success):
+        assert int(res.seed_index) == -1 and bool(res.global_seeded)
+        assert_result_checks_out(res, straight_seed_problem())
+    else:
+        assert status_name(res.status) == "nonfinite", status_name(res.status)
 
 
 def nan_before_free(problem, traj):
@@ -400,7 +409,15 @@ def nan_before_free(problem, traj):
 
 
 def test_nan_cost_during_stomp_is_never_success():
-    stomp_nan = jax.jit(partial(solve, num_waypoints=T, num_seeds=S, cost_fn=nan_before_free))
+    # The global stage (seeding="auto", the default) restarts the seeds along a free path,
+    # where this cost is NaN: its waypoints are never returned as a success.
+    auto = jax.jit(partial(solve, num_waypoints=T, num_seeds=S, cost_fn=nan_before_free))
+    res = auto(straight_seed_problem(), Stomp(seed_noise=0.0), jax.random.PRNGKey(0))
+    assert bool(res.global_seeded)
+    assert not bool(res.success) and status_name(res.status) != "success"
+    assert np.all(np.isfinite(np.asarray(res.trajectory)))
+    stomp_nan = jax.jit(partial(solve, num_waypoints=T, num_seeds=S, cost_fn=nan_before_free,
+                                seeding="local"))
     res = stomp_nan(straight_seed_problem(), Stomp(seed_noise=0.0), jax.random.PRNGKey(0))
     assert not bool(res.success)
     assert status_name(res.status) != "success"

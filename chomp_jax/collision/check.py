@@ -23,7 +23,7 @@ import numpy as np
 from chomp_jax.collision.mujoco_geoms import MJ_GEOM_TYPES
 from chomp_jax.geometry.build import KINDS
 from chomp_jax.geometry.world import World
-from chomp_jax.robots.base import Robot
+from chomp_jax.robots.base import Robot, limits_with_endpoints
 from chomp_jax.robots.robot_model import RobotModel, robot_model_of
 
 
@@ -135,7 +135,9 @@ def check_trajectory_mujoco(
       traj: (T, dof) configurations (or (dof,) for one).
       distmax: distances are measured up to this value (reported as ``distmax`` beyond).
       tol: a distance below ``-tol`` counts as a collision.
-      limit_tol: slack on the joint limits.
+      limit_tol: slack on the joint limits, which are first widened to contain the first
+        and last configuration where these lie within ``ENDPOINT_LIMIT_TOLERANCE`` outside
+        (``chomp_jax.robots.base.limits_with_endpoints``).
 
     Returns:
       dict with
@@ -160,6 +162,11 @@ def check_trajectory_mujoco(
     rbound = np.where(is_plane, np.inf, m.geom_rbound[obst])
     pairs = robot_model.self_pairs
     T = traj.shape[0]
+    # Start and goal may lie up to ENDPOINT_LIMIT_TOLERANCE outside the limits (rounded URDF
+    # limits); every configuration must lie within the limits widened to contain them.
+    lower, upper = robot_model.lower, robot_model.upper
+    if T:
+        lower, upper = limits_with_endpoints(lower, upper, traj[0], traj[-1])
     world_min = np.full(T, distmax)
     self_min = np.full(T, np.inf)
     world_contacts, self_contacts, limit_violations = [], [], []
@@ -190,9 +197,7 @@ def check_trajectory_mujoco(
                     "links": (robot_model.sphere_link[i[k]], robot_model.sphere_link[j[k]]),
                     "distance": float(sd[k]),
                 })
-        for k in np.flatnonzero(
-            (q < robot_model.lower - limit_tol) | (q > robot_model.upper + limit_tol)
-        ):
+        for k in np.flatnonzero((q < lower - limit_tol) | (q > upper + limit_tol)):
             limit_violations.append(
                 {"step": t, "joint": robot_model.joint_names[k], "value": float(q[k])}
             )

@@ -18,6 +18,17 @@ import numpy as np
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.numerics import safe_norm
 
+ENDPOINT_LIMIT_TOLERANCE = 1e-4
+"""How far (rad, or m for a prismatic joint) a start or goal may lie outside a joint limit.
+
+URDF limits are often roundings (±3.14159 for ±π) while requests put a joint exactly at ±π,
+and MoveIt accepts start states within a bounds tolerance. Endpoints within this tolerance
+of the limits are accepted; interior waypoints must stay inside the limits
+(``chomp_jax.solver.check.fine_check``; the MuJoCo-C checker
+``chomp_jax.collision.check.check_trajectory_mujoco`` accepts every configuration within
+``limits_with_endpoints``). Robot-independent.
+"""
+
 
 @pytree_dataclass
 class Robot:
@@ -39,7 +50,13 @@ class Robot:
         row-major enumeration of the sphere-index rectangles [a0, a1) x [b0, b1) (all sphere
         pairs of a checked link pair; see ``pair_blocks``). When given, self distances are
         computed block by block from contiguous slices (no gather, whose gradient is a
-        scatter-add, so the value and gradient are cheaper). Empty: the gather path.
+        scatter-add, so the value and gradient are cheaper). Empty: the checks gather the
+        pairs and the self-collision cost evaluates all S × S distances densely.
+      self_cap: (P,) largest clearance the self-collision cost asks of each pair, or None
+        (no cap). ``mujoco_robot.load_robot`` caps a pair at half the largest distance it
+        reaches over sampled configurations (``robot_model.self_pair_caps``), so pairs that
+        no motion can separate (spheres on one joint axis) do not fight the optimizer;
+        the fine check ignores the cap.
     """
 
     lower: jax.Array
@@ -52,6 +69,7 @@ class Robot:
     name: str = static_field(default="robot")
     sphere_link: tuple[str, ...] = static_field(default=())
     self_blocks: tuple[tuple[int, int, int, int], ...] = static_field(default=())
+    self_cap: Any = None
 
     @property
     def dof(self) -> int:
@@ -102,6 +120,44 @@ class Robot:
         return dist - self.radii[i] - self.radii[j]
 
 
+    def self_cost(self, centers: jax.Array, clearance: jax.Array,
+                  potential: Callable[[jax.Array, jax.Array], jax.Array]) -> jax.Array:
+        """Sum of ``potential(d, ε_p)`` over the self pairs, ε_p = min(clearance, cap_p).
+
+        With ``self_blocks`` the pairs are evaluated block by block; otherwise all S × S
+        sphere distances are computed from the Gram matrix of the centres (one batched
+        matrix product, no gather or scatter in value or gradient) and masked to the pairs.
+
+        Args:
+          centers: (..., S, 3) sphere centres.
+          clearance: ε (traced).
+          potential: ``c(d, eps)`` elementwise (``chomp_jax.costs.obstacle_potential``).
+
+        Returns:
+          (...,) summed costs.
+        """
+        num_pairs = self.self_pairs.shape[0]
+        cap = (jnp.full((num_pairs,), jnp.inf, centers.dtype) if self.self_cap is None
+               else self.self_cap.astype(centers.dtype))
+        eps = jnp.maximum(jnp.minimum(clearance, cap), 1e-9)
+        if self.self_blocks:
+            return jnp.sum(potential(self.self_distances(centers), eps), axis=-1)
+        s = self.num_spheres
+        i, j = self.self_pairs[:, 0], self.self_pairs[:, 1]
+        mask = jnp.zeros((s, s), centers.dtype).at[i, j].set(1.0)
+        eps_m = jnp.ones((s, s), centers.dtype).at[i, j].set(eps)
+        sq = jnp.sum(centers * centers, axis=-1)
+        gram = jnp.einsum("...ik,...jk->...ij", centers, centers)
+        d2 = sq[..., :, None] + sq[..., None, :] - 2.0 * gram
+        d = (jnp.sqrt(jnp.maximum(d2, 1e-12)) - self.radii[:, None] - self.radii[None, :])
+        return jnp.sum(mask * potential(d, eps_m), axis=(-2, -1))
+
+
+MAX_SELF_BLOCKS = 32
+"""Most link-pair blocks ``pair_blocks`` returns; more small blocks compile and run slower
+than the gather (checks) and the dense Gram-matrix cost."""
+
+
 def pair_blocks(pairs: Any) -> tuple[tuple[int, int, int, int], ...]:
     """Split sphere pairs into row-major rectangles of contiguous indices, if they are.
 
@@ -131,6 +187,29 @@ def pair_blocks(pairs: Any) -> tuple[tuple[int, int, int, int], ...]:
             na += 1
         blocks.append((i0, i0 + na, j0, j0 + nb))
         s += na * nb
-    if len(blocks) > max(1, len(p) // 4):
-        return ()  # scattered pairs: many tiny blocks would cost more than the gather
+    if len(blocks) > min(MAX_SELF_BLOCKS, max(1, len(p) // 4)):
+        return ()  # scattered pairs: many tiny blocks would cost more than the dense path
     return tuple(blocks)
+
+
+def limits_with_endpoints(lower: Any, upper: Any, start: Any, goal: Any,
+                          tol: float = ENDPOINT_LIMIT_TOLERANCE) -> tuple[Any, Any]:
+    """Joint limits widened to contain start and goal where they lie within ``tol`` outside.
+
+    Every configuration on a straight segment between in-limit waypoints and an endpoint
+    lies in this box. Works on NumPy and JAX arrays alike.
+
+    Args:
+      lower: (dof,) lower joint limits.
+      upper: (dof,) upper joint limits.
+      start: (..., dof) first configuration.
+      goal: (..., dof) last configuration.
+      tol: largest accepted excess.
+
+    Returns:
+      (lower, upper) widened by at most ``tol``.
+    """
+    xp = jnp if isinstance(lower, jax.Array) else np
+    lo = xp.minimum(lower, xp.maximum(xp.minimum(start, goal), lower - tol))
+    hi = xp.maximum(upper, xp.minimum(xp.maximum(start, goal), upper + tol))
+    return lo, hi

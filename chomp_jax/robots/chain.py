@@ -28,18 +28,23 @@ JOINT_TYPES = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE
 
 @pytree_dataclass
 class ChainKinematics:
-    """Traced offsets of a kinematic tree plus its static structure.
+    """Traced offsets of a kinematic tree folded onto its moving bodies, plus its structure.
+
+    Bodies whose joints are all outside the configuration (fixed links, unmoved joints at
+    ``qpos0``) are folded at load into constant offsets, so the traced program composes one
+    transform per *moving* body (M of them) and places all S spheres in one batched product.
 
     Attributes:
-      body_pos: (nbody, 3) body offsets in the parent frame.
-      body_rot: (nbody, 3, 3) body rotations in the parent frame.
+      body_pos: (M, 3) offset of each moving body from its parent frame (the nearest moving
+        ancestor, or the world), before its joints.
+      body_rot: (M, 3, 3) rotation of that offset.
       jnt_axis: (njnt, 3) joint axes in the body frame.
       jnt_anchor: (njnt, 3) joint anchors in the body frame.
       jnt_ref: (njnt,) joint reference positions (qpos0).
-      geom_pos: (S, 3) sphere offsets in their body frame.
-      parent: static (nbody,) parent body ids.
-      body_joints: static per body, tuple of (joint id, is_hinge, index in q or -1).
-      geom_body: static (S,) body id of each sphere.
+      geom_pos: (S, 3) sphere centres in the frame of their nearest moving ancestor-or-self.
+      parent: static (M,) parent frame of each moving body: 0 the world, k + 1 moving body k.
+      body_joints: static per moving body, tuple of (joint id, is_hinge, index in q).
+      geom_body: static (S,) frame of each sphere (0 the world, k + 1 moving body k).
       host: static host-side model (``RobotModel``), for checkers and backends.
     """
 
@@ -78,15 +83,13 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
       (S, 3) world positions of the collision spheres.
     """
     dtype = q.dtype
-    nbody = len(params.parent)
-    pos = [jnp.zeros(3, dtype)] * nbody
-    rot = [jnp.eye(3, dtype=dtype)] * nbody
-    for b in range(1, nbody):
-        p = params.parent[b]
+    pos = [jnp.zeros(3, dtype)]
+    rot = [jnp.eye(3, dtype=dtype)]
+    for b, p in enumerate(params.parent):
         x = pos[p] + rot[p] @ params.body_pos[b].astype(dtype)
         r = rot[p] @ params.body_rot[b].astype(dtype)
         for j, is_hinge, qi in params.body_joints[b]:
-            value = (q[qi] if qi >= 0 else 0.0) - params.jnt_ref[j].astype(dtype)
+            value = q[qi] - params.jnt_ref[j].astype(dtype)
             axis = params.jnt_axis[j].astype(dtype)
             if is_hinge:
                 anchor = x + r @ params.jnt_anchor[j].astype(dtype)
@@ -94,14 +97,21 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
                 x = anchor - r @ params.jnt_anchor[j].astype(dtype)
             else:
                 x = x + r @ axis * value
-        pos[b], rot[b] = x, r
-    centers = [pos[b] + rot[b] @ params.geom_pos[i].astype(dtype)
-               for i, b in enumerate(params.geom_body)]
-    return jnp.stack(centers)
+        pos.append(x)
+        rot.append(r)
+    frame = np.asarray(params.geom_body, dtype=np.int32)
+    pos_s = jnp.stack(pos)[frame]
+    rot_s = jnp.stack(rot)[frame]
+    return pos_s + jnp.einsum("sij,sj->si", rot_s, params.geom_pos.astype(dtype))
 
 
 def chain_params(m: mujoco.MjModel, geom_ids, qpos_adr, host=None, dtype=None) -> ChainKinematics:
     """Extract ``ChainKinematics`` from a compiled MuJoCo model.
+
+    A body is *moving* if one of its joints is a configuration joint; every other body's
+    transform (its offset, and its non-configuration joints at ``qpos0``, where MuJoCo
+    places them) is composed in float64 into the offsets of the moving bodies and spheres
+    below it.
 
     Args:
       m: ``mujoco.MjModel`` with hinge/slide joints only (no free or ball joints).
@@ -114,33 +124,57 @@ def chain_params(m: mujoco.MjModel, geom_ids, qpos_adr, host=None, dtype=None) -
       ``ChainKinematics``.
     """
     dtype = dtype or jnp.result_type(float)
-    rot = np.zeros((m.nbody, 3, 3))
-    for b in range(m.nbody):
-        mujoco.mju_quat2Mat(rot[b].reshape(9), m.body_quat[b])
     adr_to_q = {int(a): i for i, a in enumerate(qpos_adr)}
-    body_joints = []
-    for b in range(m.nbody):
+    frame_of = np.zeros(m.nbody, int)  # frame (0 world, k + 1 moving body k) of each body
+    rel_pos = np.zeros((m.nbody, 3))  # body frame relative to frame_of[b]
+    rel_rot = np.tile(np.eye(3), (m.nbody, 1, 1))
+    parent, body_joints, off_pos, off_rot = [], [], [], []
+    for b in range(1, m.nbody):
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.body_quat[b])
+        rot = rot.reshape(3, 3)
+        p = int(m.body_parentid[b])
+        # The body's offset, expressed in its parent's frame.
+        pos_f = rel_pos[p] + rel_rot[p] @ m.body_pos[b]
+        rot_f = rel_rot[p] @ rot
         joints = []
         for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
             jt = int(m.jnt_type[j])
             if jt not in JOINT_TYPES:
                 raise ValueError(f"chain kinematics supports hinge/slide joints, joint {j} "
                                  f"has type {jt}")
-            joints.append((j, jt == int(mujoco.mjtJoint.mjJNT_HINGE),
-                           adr_to_q.get(int(m.jnt_qposadr[j]), -1)))
-        body_joints.append(tuple(joints))
+            qi = adr_to_q.get(int(m.jnt_qposadr[j]), -1)
+            if qi >= 0:
+                joints.append((j, jt == int(mujoco.mjtJoint.mjJNT_HINGE), qi))
+            elif joints:
+                raise ValueError(f"body {m.body(b).name!r}: a joint outside the configuration "
+                                 f"(joint {j}) follows a configuration joint")
+            # A joint outside the configuration sits at qpos0 = its reference: identity.
+        if joints:
+            parent.append(int(frame_of[p]))
+            body_joints.append(tuple(joints))
+            off_pos.append(pos_f)
+            off_rot.append(rot_f)
+            frame_of[b] = len(parent)
+        else:
+            frame_of[b] = frame_of[p]
+            rel_pos[b], rel_rot[b] = pos_f, rot_f
     gid = np.asarray(geom_ids, int)
+    gbody = m.geom_bodyid[gid]
+    geom_pos = np.stack([rel_pos[b] + rel_rot[b] @ m.geom_pos[g]
+                         for g, b in zip(gid, gbody, strict=True)]) if len(gid) else \
+        np.zeros((0, 3))
     ref = np.array([m.qpos0[m.jnt_qposadr[j]] for j in range(m.njnt)]).reshape(-1)
     return ChainKinematics(
-        body_pos=jnp.asarray(m.body_pos, dtype),
-        body_rot=jnp.asarray(rot, dtype),
+        body_pos=jnp.asarray(np.reshape(off_pos, (-1, 3)), dtype),
+        body_rot=jnp.asarray(np.reshape(off_rot, (-1, 3, 3)), dtype),
         jnt_axis=jnp.asarray(m.jnt_axis.reshape(-1, 3), dtype),
         jnt_anchor=jnp.asarray(m.jnt_pos.reshape(-1, 3), dtype),
         jnt_ref=jnp.asarray(ref, dtype),
-        geom_pos=jnp.asarray(m.geom_pos[gid], dtype),
-        parent=tuple(int(p) for p in m.body_parentid),
+        geom_pos=jnp.asarray(geom_pos, dtype),
+        parent=tuple(parent),
         body_joints=tuple(body_joints),
-        geom_body=tuple(int(m.geom_bodyid[g]) for g in gid),
+        geom_body=tuple(int(frame_of[b]) for b in gbody),
         host=host,
     )
 

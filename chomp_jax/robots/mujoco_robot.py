@@ -37,7 +37,13 @@ from mujoco import mjx
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.robots.base import Robot, pair_blocks
 from chomp_jax.robots.chain import JOINT_TYPES, with_chain_kinematics
-from chomp_jax.robots.robot_model import RobotModel, robot_model_of, robot_spec
+from chomp_jax.robots.robot_model import (
+    RobotModel,
+    robot_model_of,
+    robot_spec,
+    self_pair_caps,
+    self_pair_ranges,
+)
 
 __all__ = [
     "MjxKinematics",
@@ -267,6 +273,7 @@ def load_robot(
         name=name,
         sphere_link=host.sphere_link,
         self_blocks=pair_blocks(self_pairs),
+        self_cap=jnp.asarray(self_pair_caps(self_pair_ranges(host)[1])),
     )
     if kinematics == "chain":
         robot = with_chain_kinematics(robot)

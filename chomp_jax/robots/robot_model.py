@@ -17,7 +17,8 @@ import numpy as np
 
 from chomp_jax.robots.base import Robot
 
-__all__ = ["RobotModel", "robot_model_of", "robot_spec"]
+__all__ = ["RobotModel", "robot_model_of", "robot_spec", "sample_configurations",
+           "self_pair_caps", "self_pair_ranges"]
 
 
 def robot_spec(urdf_path: str | Path) -> mujoco.MjSpec:
@@ -126,3 +127,60 @@ def robot_model_of(robot: Robot) -> RobotModel:
     if not isinstance(host, RobotModel):
         raise TypeError(f"robot {robot.name!r} was not loaded by load_robot (no MuJoCo model)")
     return host
+
+
+SELF_SAMPLES = 1000
+"""Configurations sampled (uniformly within the joint limits, ±π for unlimited joints, a
+fixed seed) to measure how far each self pair can get (``self_pair_ranges``)."""
+
+
+def sample_configurations(model: RobotModel, num: int, seed: int = 0) -> np.ndarray:
+    """(num, dof) configurations uniform within the limits (±π where a joint is unlimited)."""
+    lo = np.where(np.isfinite(model.lower), model.lower, -np.pi)
+    hi = np.where(np.isfinite(model.upper), model.upper, np.pi)
+    return lo + np.random.default_rng(seed).random((num, model.dof)) * (hi - lo)
+
+
+def self_pair_ranges(model: RobotModel, num_samples: int = SELF_SAMPLES,
+                     seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest distance of every checked self pair over sampled configurations.
+
+    MuJoCo C (``mj_kinematics``) places the spheres of ``num_samples`` configurations from
+    ``sample_configurations``, as MoveIt's setup assistant samples to find link pairs that
+    are always or never in contact.
+
+    Args:
+      model: the robot.
+      num_samples: configurations sampled.
+      seed: sampling seed.
+
+    Returns:
+      dmin, dmax: (P,) surface distances of ``model.self_pairs`` (negative: penetrating).
+    """
+    pairs = model.self_pairs
+    if pairs.shape[0] == 0:
+        return np.zeros(0), np.zeros(0)
+    data = mujoco.MjData(model.mj_model)
+    ids = list(model.sphere_geom_ids)
+    rad = model.sphere_radius
+    i, j = pairs[:, 0], pairs[:, 1]
+    dmin = np.full(pairs.shape[0], np.inf)
+    dmax = np.full(pairs.shape[0], -np.inf)
+    for q in sample_configurations(model, num_samples, seed):
+        data.qpos[:] = model.qpos(q)
+        mujoco.mj_kinematics(model.mj_model, data)
+        x = data.geom_xpos[ids]
+        d = np.linalg.norm(x[i] - x[j], axis=1) - rad[i] - rad[j]
+        np.minimum(dmin, d, out=dmin)
+        np.maximum(dmax, d, out=dmax)
+    return dmin, dmax
+
+
+def self_pair_caps(dmax: np.ndarray) -> np.ndarray:
+    """(P,) clearance caps of the self-collision cost: half the largest sampled distance.
+
+    A pair that can get D apart is asked to keep at most D/2 (a pair that never separates,
+    D ≤ 0, keeps only the penetration penalty): the cost stops fighting what no motion can
+    change, and still repels every real contact; the fine check keeps every pair.
+    """
+    return np.maximum(0.5 * np.asarray(dmax, dtype=np.float64), 0.0)

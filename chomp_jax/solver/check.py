@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from chomp_jax.costs import trajectory_clearance
+from chomp_jax.robots.base import limits_with_endpoints
 from chomp_jax.trajectory import arclength, points_at_arclength
 
 
@@ -17,7 +18,8 @@ class Check(NamedTuple):
     Attributes:
       valid: collision-free, within limits, finite, exact endpoints, fine enough.
       collision_free: no world or self distance below 0 at the checked configurations.
-      in_limits: every waypoint within the joint limits.
+      in_limits: every interior waypoint within the joint limits, start and goal within
+        ``ENDPOINT_LIMIT_TOLERANCE`` of them.
       fine_enough: the checked configurations are at most ``resolution`` apart per joint.
       finite: trajectory and distances are finite.
       endpoints_ok: first and last waypoints equal start and goal exactly.
@@ -100,8 +102,12 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
     # Together with the waypoints no gap between checked configurations exceeds one cell.
     spacing = total / cells
     endpoints_free = (at_waypoints[0] >= 0.0) & (at_waypoints[-1] >= 0.0)
+    # Interior waypoints within the limits, endpoints within ENDPOINT_LIMIT_TOLERANCE.
     lo, hi = problem.robot.lower, problem.robot.upper
-    in_limits = jnp.all((traj >= lo) & (traj <= hi))
+    lo_e, hi_e = limits_with_endpoints(lo, hi, problem.start, problem.goal)
+    interior = jnp.arange(traj.shape[0])[:, None] % (traj.shape[0] - 1) != 0
+    in_limits = jnp.all((traj >= jnp.where(interior, lo, lo_e))
+                        & (traj <= jnp.where(interior, hi, hi_e)))
     finite = jnp.all(jnp.isfinite(traj)) & finite_d
     endpoints_ok = jnp.all(traj[0] == problem.start) & jnp.all(traj[-1] == problem.goal)
     free = min_d >= 0.0

@@ -205,7 +205,10 @@ def solve(
         # the path is) are checked and kept as the fallback result.
         k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
         found: GlobalPath = rrt_connect(problem, k_rrt, check_resolution)
+        # Interior waypoints into the limits (an endpoint may lie up to
+        # ENDPOINT_LIMIT_TOLERANCE outside them; the check validates what is returned).
         traj = resample_path(found.path, num_waypoints)
+        traj = traj.at[1:-1].set(jnp.clip(traj[1:-1], problem.robot.lower, problem.robot.upper))
         along = seeds_along(traj, problem, metric, k_along, num_seeds,
                             GLOBAL_SEED_SCALE * planner.seed_noise)
         check = fine_check(problem, traj, check_resolution, check_points, max_check_chunks)
@@ -303,13 +306,16 @@ def solve(
         stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
         fallback_check=fallback_check0, restart_block=jnp.asarray(0)))
 
-    # No optimized seed passed, but the global path's waypoints did: return those.
-    use_fallback = ~s.check.valid & s.fallback_check.valid
+    # No optimized seed passed, but the global path's waypoints did (and their objective,
+    # which may hold a user's cost_fn, is finite): return those.
+    best = s.candidate
+    both = jnp.stack([full(s.states.q)[best], s.fallback])
+    costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(both)
+    use_fallback = ~s.check.valid & s.fallback_check.valid & jnp.isfinite(costs[1])
     check = jax.tree_util.tree_map(lambda a, b: jnp.where(use_fallback, a, b),
                                    s.fallback_check, s.check)
-    best = s.candidate
-    traj = jnp.where(use_fallback, s.fallback, full(s.states.q)[best])
-    cost = planner.objective(ctx, traj[1:-1])
+    traj = jnp.where(use_fallback, both[1], both[0])
+    cost = jnp.where(use_fallback, costs[1], costs[0])
     code = _status(check, s.nonfinite & ~use_fallback, s.done[best])
     # History of the returned seed: cost per accepted iteration, then the final cost.
     hist = s.history[:, best]
@@ -357,7 +363,9 @@ def jit_solve(validate: bool = True, **options) -> Callable:
             isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves((problem, planner))
         ):
             validate_inputs(problem, planner, options.get("num_waypoints", 32),
-                            options.get("num_seeds", 4))
+                            options.get("num_seeds", 4),
+                            **{k: v for k, v in options.items()
+                               if k not in ("num_waypoints", "num_seeds")})
         fn = jitted_mjx if _xla.uses_mjx(problem, backend) else jitted
         return fn(problem, planner, key)
 

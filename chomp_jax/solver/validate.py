@@ -16,15 +16,7 @@ import jax
 import numpy as np
 
 from chomp_jax.planners.base import Planner
-
-ENDPOINT_LIMIT_TOLERANCE = 1e-4
-"""How far (rad, or m for a prismatic joint) a start or goal may lie outside a joint limit.
-
-URDF limits are often roundings (±3.14159 for ±π) while requests put a joint exactly at ±π,
-and MoveIt accepts start states within a bounds tolerance. Endpoints within this tolerance
-of the limits are accepted; interior waypoints must stay inside the limits (the fine check
-applies its own tolerance, the same value). Robot-independent.
-"""
+from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE
 
 _INT_FIELDS = ("num_iterations", "num_rollouts", "num_reuse")
 """Static planner fields that must be Python (or NumPy) integers."""
@@ -148,7 +140,7 @@ def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any
                          f"interior), got {num_waypoints!r}")
     if not _is_int(num_seeds) or num_seeds < 1:
         raise ValueError(f"num_seeds must be an integer >= 1, got {num_seeds!r}")
-    for name in ("check_every", "check_points"):
+    for name in ("check_every", "check_points", "max_check_chunks"):
         if name in options:
             v = options[name]
             if not _is_int(v) or v < 1:
