@@ -75,7 +75,7 @@ def main() -> None:
                     robot, ps.world(i), densify_path(traj, RES))["valid"])
                 rows.append({"scene": scene, "problem": name, "seeding": setting,
                              "success": ok, "confirmed": confirmed, "time_s": dt,
-                             "status": int(res.status),
+                             "status": int(res.status), "iterations": int(res.iterations),
                              "global_seeded": bool(res.global_seeded),
                              "fallback": int(res.seed_index) < 0,
                              "smoothness": smoothness(traj)})

@@ -47,9 +47,15 @@ AUTO_LATE_BLOCK = 5
 seed is valid and no global path gave valid waypoints (seeds free at their waypoints can
 still cross a thin wall between them; a global search can fail)."""
 
+GLOBAL_POLISH_BLOCKS = 3
+"""Blocks the optimizer runs after a restart along a global path before a valid candidate
+ends the solve: the first valid candidate still has the global path's corners, so it is
+kept (``LoopState.fallback``) and smoothed further; the last valid one is returned."""
+
 GLOBAL_BLOCKS = 5
-"""Blocks the optimizer gets after a restart along a global path whose own waypoints passed
-the check; if no optimized seed passes by then, those waypoints are returned."""
+"""Most blocks the optimizer gets after a restart along a global path whose own waypoints
+passed the check; then the last valid trajectory (those waypoints, or a kept candidate) is
+returned."""
 
 
 
@@ -68,10 +74,12 @@ class LoopState(NamedTuple):
       key: PRNG key of the loop.
       stall: (S,) consecutive iterations whose relative cost change was below ``tol``.
       global_seeded: () the seeds were replaced by seeds along a global path.
-      fallback: (T, dof) the global path's waypoints (the returned trajectory if no
-        optimized seed passes the check and it does).
+      fallback: (T, dof) the last valid trajectory since the restart along a global path:
+        the path's own waypoints, then each valid candidate (returned if the last check
+        fails).
       fallback_check: ``Check`` of ``fallback`` (fails where there is none).
       restart_block: () block at which the seeds restarted along the global path.
+      fallback_seed: () seed index of ``fallback`` (−1: the global path's waypoints).
     """
 
     block: jax.Array
@@ -88,6 +96,7 @@ class LoopState(NamedTuple):
     fallback: jax.Array
     fallback_check: Check
     restart_block: jax.Array
+    fallback_seed: jax.Array
 
 
 def _where_seeds(mask: jax.Array, a: Any, b: Any) -> Any:
@@ -169,10 +178,10 @@ def solve(
       seeding: static; where the seeds come from. ``"auto"`` (default): local seeds first;
         when after the first block no seed is free even at its waypoints, or every
         ``AUTO_LATE_BLOCK`` blocks while none is valid, all seeds restart along a new
-        global path (``chomp_jax.solver.rrt``, checked at ``check_resolution``). With a
-        global path whose own waypoints pass the check, the optimizer gets
-        ``GLOBAL_BLOCKS`` blocks to return a smoother valid trajectory, else those
-        waypoints are returned (``seed_index`` −1). Under ``jax.vmap`` the global stage
+        global path (``chomp_jax.solver.rrt``, checked at ``check_resolution``). Seeds along
+        a global path are smoothed for ``GLOBAL_POLISH_BLOCKS`` blocks before a valid
+        one ends the solve (the last valid one is returned); if none passes within
+        ``GLOBAL_BLOCKS`` blocks, the path's own waypoints are (``seed_index`` −1). Under ``jax.vmap`` the global stage
         runs (for every member) only in blocks where some member needs it. ``"local"``:
         only the straight line, via-point and smooth random seeds (``make_seeds``).
         ``"graph"``: seeds along a global path from the start, local seeds where it finds
@@ -248,7 +257,7 @@ def solve(
             states=init(along), done=jnp.zeros(num_seeds, bool),
             nonfinite=jnp.zeros(num_seeds, bool), stall=jnp.zeros(num_seeds, jnp.int32),
             global_seeded=jnp.asarray(True), fallback=traj, fallback_check=check,
-            restart_block=s.block)
+            restart_block=s.block, fallback_seed=jnp.asarray(-1, jnp.int32))
         return jax.tree_util.tree_map(lambda a, b: jnp.where(found, a, b), fresh, s)
 
     def one_iteration(s: LoopState, it) -> tuple[LoopState, None]:
@@ -272,8 +281,18 @@ def solve(
 
     def one_block(s: LoopState) -> LoopState:
         s, _ = jax.lax.scan(one_iteration, s, s.block * check_every + jnp.arange(check_every))
-        check, cand, coarse = candidate_check(full(s.states.q), s.nonfinite)
+        trajs = full(s.states.q)
+        check, cand, coarse = candidate_check(trajs, s.nonfinite)
         s = s._replace(block=s.block + 1, check=check, candidate=cand)
+        if seeding != "local":
+            # Along a global path, a valid candidate is kept while the optimizer goes on
+            # smoothing (the path's corners are still in it) for GLOBAL_POLISH_BLOCKS.
+            keep = check.valid & s.global_seeded
+            s = s._replace(
+                fallback=jnp.where(keep, trajs[cand], s.fallback),
+                fallback_check=jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b),
+                                                      check, s.fallback_check),
+                fallback_seed=jnp.where(keep, cand, s.fallback_seed))
         if seeding == "auto":
             # No seed free even at its waypoints after the first block, or none valid after
             # every AUTO_LATE_BLOCK blocks: the seeds are in the wrong homotopy class; restart
@@ -295,8 +314,11 @@ def solve(
         return s
 
     def keep_going(s: LoopState) -> jax.Array:
-        spent = s.fallback_check.valid & (s.block - s.restart_block >= GLOBAL_BLOCKS)
-        return (s.block < num_blocks) & ~s.check.valid & ~jnp.all(s.done) & ~spent
+        since = s.block - s.restart_block
+        polishing = s.global_seeded & (since < GLOBAL_POLISH_BLOCKS)
+        spent = s.fallback_check.valid & (since >= GLOBAL_BLOCKS)
+        return ((s.block < num_blocks) & ~(s.check.valid & ~polishing) & ~jnp.all(s.done)
+                & ~spent)
 
     s = jax.lax.while_loop(keep_going, one_block, LoopState(
         block=jnp.asarray(0), states=init(seeds), done=jnp.zeros(num_seeds, bool),
@@ -304,14 +326,16 @@ def solve(
         candidate=jnp.zeros((), jnp.int32), iterations=jnp.zeros(num_seeds, jnp.int32),
         history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
         stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
-        fallback_check=fallback_check0, restart_block=jnp.asarray(0)))
+        fallback_check=fallback_check0, restart_block=jnp.asarray(0),
+        fallback_seed=jnp.asarray(-1, jnp.int32)))
 
-    # No optimized seed passed, but the global path's waypoints did (and their objective,
-    # which may hold a user's cost_fn, is finite): return those.
-    best = s.candidate
-    both = jnp.stack([full(s.states.q)[best], s.fallback])
+    # The last check failed, but a trajectory since the global restart passed (and its
+    # objective, which may hold a user's cost_fn, is finite): return that one.
+    both = jnp.stack([full(s.states.q)[s.candidate], s.fallback])
     costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(both)
     use_fallback = ~s.check.valid & s.fallback_check.valid & jnp.isfinite(costs[1])
+    index = jnp.where(use_fallback, s.fallback_seed, s.candidate).astype(jnp.int32)
+    best = jnp.maximum(index, 0)
     check = jax.tree_util.tree_map(lambda a, b: jnp.where(use_fallback, a, b),
                                    s.fallback_check, s.check)
     traj = jnp.where(use_fallback, both[1], both[0])
@@ -319,7 +343,7 @@ def solve(
     code = _status(check, s.nonfinite & ~use_fallback, s.done[best])
     # History of the returned seed: cost per accepted iteration, then the final cost.
     hist = s.history[:, best]
-    hist = jnp.where(jnp.isnan(hist) | use_fallback, cost, hist)
+    hist = jnp.where(jnp.isnan(hist) | (index < 0), cost, hist)
     hist = jnp.where(jnp.arange(num_iters) < s.iterations[best], hist, cost)
     return Result(
         trajectory=traj,
@@ -329,9 +353,9 @@ def solve(
         cost=cost,
         cost_history=hist,
         min_distance=check.min_distance,
-        seed_index=jnp.where(use_fallback, -1, best).astype(jnp.int32),
+        seed_index=index,
         check_spacing=check.spacing,
-        seeds_success=(jnp.arange(num_seeds) == best) & s.check.valid,
+        seeds_success=(jnp.arange(num_seeds) == index) & check.valid,
         global_seeded=s.global_seeded,
     )
 
