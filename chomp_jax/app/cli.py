@@ -9,6 +9,9 @@ Commands:
     padded so it does not recompile) and write ``sweep.csv``, ``sweep.md``, ``sweep.jsonl``,
     ``metadata.json`` and, for a 2-D grid, ``sweep_heatmap.png``.
   * ``chomp-jax schema``: print every config key with its default (Markdown).
+  * ``chomp-jax robot FOLDER [--scene DIR ...] [--out PNG] [--json]``: print what was loaded
+    for a robot folder or URDF (joints, limits, spheres, self pairs checked and skipped,
+    warnings; ``app.robot_info``) and write a picture of its sphere model.
 
 Options of ``run`` and ``sweep``: ``--overwrite`` (replace the results of an earlier run in
 ``--out``; only the files the command writes are removed), ``--resume`` (``run`` only:
@@ -76,6 +79,23 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--debug", action="store_true",
                        help="show the Python traceback of an input error")
     sub.add_parser("schema", help="print every config key and its default (Markdown)")
+    text = "print what was loaded for a robot folder (or URDF) and draw its sphere model"
+    p = sub.add_parser("robot", help=text, description=text)
+    p.add_argument("path", metavar="FOLDER", help="robot folder or URDF file")
+    p.add_argument("--scene", action="append", default=[], metavar="DIR",
+                   help="check the requestNNNN.yaml of a scene folder against the joints "
+                        "and limits; repeatable")
+    p.add_argument("--out", default=None, metavar="PNG",
+                   help="picture file (default robot_<name>.png in the current folder)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--clearance", type=float, default=None,
+                   help="warn about self pairs never farther than this (default: CHOMP's "
+                        "default clearance, 0.1)")
+    p.add_argument("--samples", type=int, default=None,
+                   help="configurations sampled for the self-pair distances (default "
+                        "1000, chomp_jax.robots.robot_model.SELF_SAMPLES)")
+    p.add_argument("--debug", action="store_true",
+                   help="show the Python traceback of an input error")
     return parser
 
 
@@ -95,6 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "schema":
         print(schema_doc())
         return 0
+    if args.command == "robot":
+        return _robot(args)
     debug = args.debug
     try:
         cfg = load_config(args.config, args.overrides)
@@ -130,6 +152,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print("chomp-jax: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _robot(args: argparse.Namespace) -> int:
+    """Run ``chomp-jax robot``; an input or output error is one line, exit 2."""
+    try:
+        if (args.samples is not None and args.samples < 1) or \
+                (args.clearance is not None and not args.clearance > 0):
+            raise InputError("--samples must be >= 1 and --clearance > 0")
+        from chomp_jax.app.robot_info import robot_command
+
+        given = {"clearance": args.clearance, "num_samples": args.samples}
+        return robot_command(args.path, args.scene, args.out, args.json,
+                             **{k: v for k, v in given.items() if v is not None})
+    except INPUT_ERRORS as e:
+        if args.debug:
+            raise
+        print(f"chomp-jax: error: {e}", file=sys.stderr)
+        return EXIT_CONFIG
 
 
 if __name__ == "__main__":
