@@ -297,7 +297,7 @@ def solve(
             # No seed free even at its waypoints after the first block, or none valid after
             # every AUTO_LATE_BLOCK blocks: the seeds are in the wrong homotopy class; restart
             # every seed along a (new) global path, until one gives valid waypoints.
-            need = ~check.valid & ~s.fallback_check.valid & (
+            need = ~check.valid & ~s.fallback_check.valid & check.endpoints_free & (
                 ((s.block == 1) & (coarse < 0.0) & ~s.global_seeded)
                 | (s.block % AUTO_LATE_BLOCK == 0))
             s = _run_if(need, restart_globally, s)
@@ -317,8 +317,10 @@ def solve(
         since = s.block - s.restart_block
         polishing = s.global_seeded & (since < GLOBAL_POLISH_BLOCKS)
         spent = s.fallback_check.valid & (since >= GLOBAL_BLOCKS)
+        # Start or goal in collision: no trajectory can pass (the endpoints never move).
+        infeasible = (s.block > 0) & s.check.finite & ~s.check.endpoints_free
         return ((s.block < num_blocks) & ~(s.check.valid & ~polishing) & ~jnp.all(s.done)
-                & ~spent)
+                & ~spent & ~infeasible)
 
     s = jax.lax.while_loop(keep_going, one_block, LoopState(
         block=jnp.asarray(0), states=init(seeds), done=jnp.zeros(num_seeds, bool),
