@@ -222,29 +222,31 @@ def _profile(x: jax.Array, s: jax.Array) -> _Profile:
     return _Profile(t, s, v, u, big_s)
 
 
-def _eval_profile(p: _Profile, t: jax.Array, at: jax.Array | None = None):
+def _eval_profile(p: _Profile, t: jax.Array, index: jax.Array | None = None):
     """s, ṡ, s̈ and ∫s of the TOPP profile at times t.
 
     Args:
       p: the profile.
       t: (N,) times (any; before 0 the path is at its start, after D at its end).
-      at: (N,) times that select the piece (interval, or before/after) whose polynomial is
-        evaluated at t; default t. With ``at`` inside a piece and t at its ends, the values
-        are the piece's one-sided limits.
+      index: (N,) int piece whose polynomial is evaluated at t: interval 0..M-2, -1 before
+        the start, M-1 after the end; default: the piece holding t. With t at an end of
+        the given interval, the values are that interval's one-sided limits.
 
     Returns:
       s, ṡ, s̈, ∫_0^t s, each (N,).
     """
-    at = t if at is None else at
     dur = p.t[-1]
-    i = jnp.clip(jnp.searchsorted(p.t, jnp.clip(at, 0.0, dur), side="right") - 1, 0,
-                 p.t.shape[0] - 2)
+    last = p.t.shape[0] - 1
+    if index is None:
+        index = jnp.where(t < 0.0, -1, jnp.where(
+            t > dur, last, jnp.searchsorted(p.t, jnp.clip(t, 0.0, dur), side="right") - 1))
+    before, after = index < 0, index >= last
+    i = jnp.clip(index, 0, last - 1)
     tau = jnp.clip(t, 0.0, dur) - p.t[i]
     s = p.s[i] + p.v[i] * tau + 0.5 * p.u[i] * tau**2
     sd = p.v[i] + p.u[i] * tau
     sdd = p.u[i]
     big = p.big_s[i] + p.s[i] * tau + 0.5 * p.v[i] * tau**2 + p.u[i] * tau**3 / 6.0
-    before, after = at < 0.0, at > dur
     s = jnp.where(before, 0.0, jnp.where(after, 1.0, s))
     sd = jnp.where(before | after, 0.0, sd)
     sdd = jnp.where(before | after, 0.0, sdd)
@@ -252,11 +254,14 @@ def _eval_profile(p: _Profile, t: jax.Array, at: jax.Array | None = None):
     return s, sd, sdd, big
 
 
-def _filtered(p: _Profile, w: jax.Array, t: jax.Array, at: jax.Array | None = None):
-    """s, ṡ, s̈, s⃛ of the profile after a moving average of ṡ over a window w (0: none)."""
-    at = t if at is None else at
-    s1, sd1, sdd1, big1 = _eval_profile(p, t, at)
-    s0, sd0, sdd0, big0 = _eval_profile(p, t - w, at - w)
+def _filtered(p: _Profile, w: jax.Array, t: jax.Array, index: tuple | None = None):
+    """s, ṡ, s̈, s⃛ of the profile after a moving average of ṡ over a window w (0: none).
+
+    ``index``: optional (pieces at t, pieces at t - w), as ``_eval_profile``'s.
+    """
+    i1, i0 = (None, None) if index is None else index
+    s1, sd1, sdd1, big1 = _eval_profile(p, t, i1)
+    s0, sd0, sdd0, big0 = _eval_profile(p, t - w, i0)
     wpos = w > 0
     ws = jnp.where(wpos, w, 1.0)
     s = jnp.where(wpos, (big1 - big0) / ws, s1)
@@ -373,11 +378,17 @@ def time_parameterize(
     def verify(w):
         # The filtered profile is one polynomial between consecutive breakpoints (the knot
         # times and the knot times + w): check each piece at both ends (one-sided) and middle.
-        events = jnp.sort(jnp.concatenate([prof.t, prof.t + w]))
+        # The merge order gives each piece's interval at t and at t - w (no search).
+        knots = jnp.concatenate([prof.t, prof.t + w])
+        order = jnp.argsort(knots)
+        events = knots[order]
+        is_t = order < prof.t.shape[0]
+        i1 = (jnp.cumsum(is_t) - 1)[:-1]
+        i0 = (jnp.cumsum(~is_t) - 1)[:-1]
         mid = 0.5 * (events[1:] + events[:-1])
         checks = jnp.concatenate([events[:-1], mid, events[1:]])
-        _, qd, qdd, qddd = _joint_derivatives(spline,
-                                              *_filtered(prof, w, checks, jnp.tile(mid, 3)))
+        index = (jnp.tile(i1, 3), jnp.tile(i0, 3))
+        _, qd, qdd, qddd = _joint_derivatives(spline, *_filtered(prof, w, checks, index))
         peaks = tuple(jnp.max(jnp.abs(a), axis=0) for a in (qd, qdd, qddd))
         rv, ra, rj = (jnp.max(_ratio(p, lim)) for p, lim in zip(peaks, (vel, acc, jrk),
                                                                    strict=True))
@@ -387,12 +398,12 @@ def time_parameterize(
 
     # The switching term q' s⃛ of the jerk scales as 1 / w: one refinement of the window
     # from the first check's jerk ratio; the shorter of the two motions is kept.
-    first = verify(w0)
-    w1 = jnp.where(jerk_window is None, w0 * jnp.clip(first[1] / rho, 0.25, 4.0), w0)
-    second = verify(w1)
-    take = second[3] < first[3]
+    check0 = verify(w0)
+    w1 = jnp.where(jerk_window is None, w0 * jnp.clip(check0[1] / rho, 0.25, 4.0), w0)
+    check1 = verify(w1)
+    take = check1[3] < check0[3]
     w = jnp.where(take, w1, w0)
-    (pv, pa, pj), _, k, _ = jax.tree.map(lambda a, b: jnp.where(take, a, b), second, first)
+    (pv, pa, pj), _, k, _ = jax.tree.map(lambda a, b: jnp.where(take, a, b), check1, check0)
     dur_f = prof.t[-1] + w
     steps = jnp.ceil(k * dur_f / dt - 1e-9)
     duration = steps * dt
@@ -405,11 +416,11 @@ def time_parameterize(
     moving = (time < duration)[:, None]
     # Start and goal exactly (the fine check compares endpoints bit for bit).
     if isinstance(path, CubicSpline):
-        first, last = spline_eval(spline, jnp.zeros((), dtype)), spline_eval(spline, jnp.ones(
-            (), dtype))
+        q_start = spline_eval(spline, jnp.zeros((), dtype))
+        q_goal = spline_eval(spline, jnp.ones((), dtype))
     else:
-        first, last = jnp.asarray(path, dtype)[0], jnp.asarray(path, dtype)[-1]
-    q = jnp.where(moving, q, last).at[0].set(first)
+        q_start, q_goal = jnp.asarray(path, dtype)[0], jnp.asarray(path, dtype)[-1]
+    q = jnp.where(moving, q, q_goal).at[0].set(q_start)
     qd_s = jnp.where(moving, qd_s / k, 0.0)
     qdd_s = jnp.where(moving, qdd_s / k**2, 0.0)
     qddd_s = jnp.where(moving, qddd_s / k**3, 0.0)
