@@ -445,4 +445,7 @@ def test_endpoint_inside_obstacle_is_infeasible(planner, which):
     res = solve_jit(p, planner, jax.random.PRNGKey(0))
     assert not bool(res.success)
     assert status_name(res.status) == "infeasible_endpoints"
+    # The loop stops after its first check (the endpoints never move).
+    assert int(res.iterations) <= 10 < planner.num_iterations
+    assert not bool(res.global_seeded)
     assert "collision" in status_message(res.status)
