@@ -47,6 +47,11 @@ AUTO_LATE_BLOCK = 5
 seed is valid and no global path gave valid waypoints (seeds free at their waypoints can
 still cross a thin wall between them; a global search can fail)."""
 
+GLOBAL_RESOLUTION_FACTOR = 2
+"""The global stage checks its tree edges at this multiple of ``check_resolution`` (half the
+collision checks; its trees grow the same on the hard Panda scenes). Its path is then
+fine-checked at ``check_resolution``: one that fails is only a seed for the optimizer."""
+
 GLOBAL_POLISH_BLOCKS = 3
 """Blocks the optimizer runs after a restart along a global path before a valid candidate
 ends the solve: the first valid candidate still has the global path's corners, so it is
@@ -178,11 +183,14 @@ def solve(
       seeding: static; where the seeds come from. ``"auto"`` (default): local seeds first;
         when after the first block no seed is free even at its waypoints, or every
         ``AUTO_LATE_BLOCK`` blocks while none is valid, all seeds restart along a new
-        global path (``chomp_jax.solver.rrt``, checked at ``check_resolution``). Seeds along
+        global path (``chomp_jax.solver.rrt``; its edges checked at
+        ``GLOBAL_RESOLUTION_FACTOR * check_resolution``, its waypoints' path at
+        ``check_resolution``). Seeds along
         a global path are smoothed for ``GLOBAL_POLISH_BLOCKS`` blocks before a valid
         one ends the solve (the last valid one is returned); if none passes within
-        ``GLOBAL_BLOCKS`` blocks, the path's own waypoints are (``seed_index`` −1). Under ``jax.vmap`` the global stage
-        runs (for every member) only in blocks where some member needs it. ``"local"``:
+        ``GLOBAL_BLOCKS`` blocks, the path's own waypoints are (``seed_index`` −1).
+        Under ``jax.vmap`` the global stage runs (for every member) only in blocks where
+        some member needs it. ``"local"``:
         only the straight line, via-point and smooth random seeds (``make_seeds``).
         ``"graph"``: seeds along a global path from the start, local seeds where it finds
         none.
@@ -213,7 +221,8 @@ def solve(
         # Seeds along a global path; the path's own waypoints (corners kept, so free when
         # the path is) are checked and kept as the fallback result.
         k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
-        found: GlobalPath = rrt_connect(problem, k_rrt, check_resolution)
+        found: GlobalPath = rrt_connect(problem, k_rrt,
+                                        GLOBAL_RESOLUTION_FACTOR * check_resolution)
         # Interior waypoints into the limits (an endpoint may lie up to
         # ENDPOINT_LIMIT_TOLERANCE outside them; the check validates what is returned).
         traj = resample_path(found.path, num_waypoints)
