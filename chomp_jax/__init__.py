@@ -11,7 +11,7 @@ from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.optax_transform import covariant_preconditioner, scale_to_max_abs
 from chomp_jax.planners.stomp import Stomp
 from chomp_jax.problems.problem import Problem, problem_axes, stack_problems
-from chomp_jax.robots.base import Robot
+from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE, Robot
 from chomp_jax.robots.planar import planar_arm
 from chomp_jax.robots.point import point_robot
 from chomp_jax.solver import (
@@ -36,6 +36,7 @@ from chomp_jax.timing import (
 )
 
 __all__ = [
+    "ENDPOINT_LIMIT_TOLERANCE",
     "STATUS_NAMES",
     "Check",
     "Chomp",
