@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import jax
@@ -9,6 +10,10 @@ import jax.numpy as jnp
 
 from chomp_jax.linalg import sample_banded
 from chomp_jax.trajectory import straight_line, via_point_seed
+
+VIA_REACH = math.pi
+"""Largest distance (rad, or m) of a via point from the midpoint of start and goal, per joint;
+within the joint limits, which bound it first on most arms."""
 
 
 def smooth_noise(metric, key, num_seeds: int, dof: int, scale, dtype) -> jax.Array:
@@ -28,9 +33,10 @@ def make_seeds(problem: Any, metric, key, num_seeds: int, num_waypoints: int, se
     """Initial trajectories: the straight line, via-point seeds and smooth perturbations.
 
     Seed 0 is the straight line. Odd seeds pass through a random configuration drawn
-    uniformly within the joint limits (the line's midpoint ± ``2 seed_noise`` for unlimited
-    joints), blended toward the midpoint with a random fraction in [0.25, 1]; even seeds add
-    N(0, K⁻¹) noise, normalised to a largest marginal deviation of ``seed_noise``.
+    uniformly within the joint limits and ``VIA_REACH`` of the line's midpoint (the
+    midpoint ± ``2 seed_noise`` for unlimited joints), blended toward the midpoint with a
+    random fraction in [0.25, 1]; even seeds add N(0, K⁻¹) noise, normalised to a largest
+    marginal deviation of ``seed_noise``.
 
     Args:
       problem: ``Problem``.
@@ -52,8 +58,12 @@ def make_seeds(problem: Any, metric, key, num_seeds: int, num_waypoints: int, se
     k_via, k_mix, k_noise = jax.random.split(key, 3)
     u = jax.random.uniform(k_via, (num_seeds, dof), line.dtype)
     finite = jnp.isfinite(lo) & jnp.isfinite(hi)
-    span = jnp.where(finite, hi - lo, 0.0)
-    box = jnp.where(finite, lo + u * span, mid + (4 * u - 2) * seed_noise)
+    # At most VIA_REACH from the midpoint: on a joint whose range exceeds a turn, a via point
+    # farther than a half turn is a pose reachable the short way round.
+    via_lo = jnp.maximum(lo, mid - VIA_REACH)
+    via_hi = jnp.minimum(hi, mid + VIA_REACH)
+    span = jnp.where(finite, via_hi - via_lo, 0.0)
+    box = jnp.where(finite, via_lo + u * span, mid + (4 * u - 2) * seed_noise)
     mix = jax.random.uniform(k_mix, (num_seeds, 1), line.dtype, 0.25, 1.0)
     via = mid + mix * (box - mid)
     via_seeds = jax.vmap(lambda v: via_point_seed(start, goal, v, num_waypoints))(via)
