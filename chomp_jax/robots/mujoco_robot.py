@@ -24,8 +24,6 @@ self pairs disappear. The loader therefore turns ``fusestatic`` off on the spec.
 from __future__ import annotations
 
 import hashlib
-import itertools
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import jax
@@ -37,6 +35,7 @@ from mujoco import mjx
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.robots.base import Robot, pair_blocks
 from chomp_jax.robots.chain import JOINT_TYPES, with_chain_kinematics
+from chomp_jax.robots.pairs import classify_link_pairs, rigid_groups, srdf_disabled
 from chomp_jax.robots.robot_model import (
     RobotModel,
     robot_model_of,
@@ -115,38 +114,6 @@ def _find_one(folder: Path, patterns: tuple[str, ...], what: str) -> Path | None
     return None
 
 
-def _srdf_disabled(srdf_path: Path | None) -> set[frozenset[str]]:
-    if srdf_path is None:
-        return set()
-    root = ET.parse(srdf_path).getroot()
-    return {
-        frozenset((e.get("link1"), e.get("link2"))) for e in root.iter("disable_collisions")
-    }
-
-
-def _rigid_groups(m: mujoco.MjModel) -> tuple[np.ndarray, set[frozenset[int]]]:
-    """Union bodies joined by fixed joints; return group id per body and jointed group pairs."""
-    parent = list(range(m.nbody))
-
-    def find(b: int) -> int:
-        while parent[b] != b:
-            parent[b] = parent[parent[b]]
-            b = parent[b]
-        return b
-
-    for b in range(1, m.nbody):
-        p = int(m.body_parentid[b])
-        if p != 0 and m.body_jntnum[b] == 0:
-            parent[find(b)] = find(p)
-    group = np.array([find(b) for b in range(m.nbody)])
-    jointed = set()
-    for b in range(1, m.nbody):
-        p = int(m.body_parentid[b])
-        if p != 0 and m.body_jntnum[b] > 0:
-            jointed.add(frozenset((int(group[b]), int(group[p]))))
-    return group, jointed
-
-
 def load_robot(
     folder: str | Path,
     urdf: str | Path | None = None,
@@ -219,16 +186,10 @@ def load_robot(
         sphere_link.append(body)
 
     # self-collision pairs
-    group, jointed = _rigid_groups(m)
-    disabled = _srdf_disabled(srdf_path)
-    body_of = {m.body(b).name: b for b in range(1, m.nbody)}
+    group, _ = rigid_groups(m)
     links = list(dict.fromkeys(sphere_link))  # links with spheres, in body order
-    link_pairs = []
-    for a, b in itertools.combinations(links, 2):
-        ga, gb = int(group[body_of[a]]), int(group[body_of[b]])
-        if ga == gb or frozenset((ga, gb)) in jointed or frozenset((a, b)) in disabled:
-            continue
-        link_pairs.append((a, b))
+    link_pairs = [(a, b) for a, b, reason in
+                  classify_link_pairs(m, links, srdf_disabled(srdf_path)) if reason is None]
     spheres_of = {lk: [i for i, s in enumerate(sphere_link) if s == lk] for lk in links}
     pairs = [
         (i, j) for a, b in link_pairs for i in spheres_of[a] for j in spheres_of[b]
