@@ -43,14 +43,19 @@ GLOBAL_SEED_SCALE = 0.1
 """Largest marginal deviation of the seeds around a global path, as a share of ``seed_noise``."""
 
 AUTO_LATE_BLOCK = 5
-"""``seeding="auto"`` also restarts along a new global path every this many blocks while no
-seed is valid and no global path gave valid waypoints (seeds free at their waypoints can
-still cross a thin wall between them; a global search can fail)."""
+"""``seeding="auto"`` also restarts along a new global path every this many blocks (up to
+``GLOBAL_ATTEMPTS`` runs) while no seed is valid and no global path gave valid waypoints
+(seeds free at their waypoints can still cross a thin wall between them; a global search
+can fail)."""
 
 GLOBAL_RESOLUTION_FACTOR = 2
 """The global stage checks its tree edges at this multiple of ``check_resolution`` (half the
 collision checks; its trees grow the same on the hard Panda scenes). Its path is then
 fine-checked at ``check_resolution``: one that fails is only a seed for the optimizer."""
+
+GLOBAL_ATTEMPTS = 2
+"""Most runs of the global stage in one solve (``seeding="auto"``): on arms with many joints
+a search that failed once rarely succeeds on a later try, and each costs many blocks."""
 
 GLOBAL_POLISH_BLOCKS = 3
 """Blocks the optimizer runs after a restart along a global path before a valid candidate
@@ -85,6 +90,7 @@ class LoopState(NamedTuple):
       fallback_check: ``Check`` of ``fallback`` (fails where there is none).
       restart_block: () block at which the seeds restarted along the global path.
       fallback_seed: () seed index of ``fallback`` (−1: the global path's waypoints).
+      attempts: () global-stage runs so far.
     """
 
     block: jax.Array
@@ -102,6 +108,7 @@ class LoopState(NamedTuple):
     fallback_check: Check
     restart_block: jax.Array
     fallback_seed: jax.Array
+    attempts: jax.Array
 
 
 def _where_seeds(mask: jax.Array, a: Any, b: Any) -> Any:
@@ -235,8 +242,10 @@ def solve(
     global0 = jnp.asarray(False)
     fallback0 = seeds[0]
     fallback_check0 = Check.failed(seeds.dtype)
+    global_attempts0 = jnp.asarray(0, jnp.int32)
     if seeding == "graph":
         global0, along, fallback0, fallback_check0 = global_seeds(jnp.asarray(0))
+        global_attempts0 = jnp.asarray(1, jnp.int32)
         seeds = jnp.where(global0, along, seeds)
     num_blocks = max(1, math.ceil(planner.num_iterations / check_every))
     num_iters = num_blocks * check_every
@@ -262,6 +271,7 @@ def solve(
 
     def restart_globally(s: LoopState) -> LoopState:
         found, along, traj, check = global_seeds(s.block)
+        s = s._replace(attempts=s.attempts + 1)
         fresh = s._replace(
             states=init(along), done=jnp.zeros(num_seeds, bool),
             nonfinite=jnp.zeros(num_seeds, bool), stall=jnp.zeros(num_seeds, jnp.int32),
@@ -308,7 +318,7 @@ def solve(
             # every seed along a (new) global path, until one gives valid waypoints.
             need = ~check.valid & ~s.fallback_check.valid & check.endpoints_free & (
                 ((s.block == 1) & (coarse < 0.0) & ~s.global_seeded)
-                | (s.block % AUTO_LATE_BLOCK == 0))
+                | (s.block % AUTO_LATE_BLOCK == 0)) & (s.attempts < GLOBAL_ATTEMPTS)
             s = _run_if(need, restart_globally, s)
             check = s.check
         if restarts:
@@ -338,7 +348,7 @@ def solve(
         history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
         stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
         fallback_check=fallback_check0, restart_block=jnp.asarray(0),
-        fallback_seed=jnp.asarray(-1, jnp.int32)))
+        fallback_seed=jnp.asarray(-1, jnp.int32), attempts=global_attempts0))
 
     # The last check failed, but a trajectory since the global restart passed (and its
     # objective, which may hold a user's cost_fn, is finite): return that one.
