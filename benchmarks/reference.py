@@ -236,6 +236,7 @@ class PointRobot:
         self.upper = np.broadcast_to(np.asarray(upper, np.float64), (dim,)).copy()
         self.radii = np.array([float(radius)])
         self.pairs = np.zeros((0, 2), int)
+        self.pair_cap = np.zeros(0)
         self._jac = np.eye(3, dim)  # (3, dof)
 
     def kinematics(self, q: np.ndarray, jacobian: bool = True):
@@ -260,6 +261,11 @@ class MujocoRobot:
         self.upper = np.asarray(host.upper, np.float64)
         self.radii = np.asarray(host.sphere_radius, np.float64)
         self.pairs = np.asarray(host.self_pairs, int).reshape(-1, 2)
+        # Per-pair clearance caps: part of the robot's cost definition, as the loader sets
+        # them (half the largest distance of each pair over sampled configurations).
+        from chomp_jax.robots.robot_model import self_pair_caps, self_pair_ranges
+
+        self.pair_cap = self_pair_caps(self_pair_ranges(host)[1])
         self.geoms = np.asarray(host.sphere_geom_ids, int)
         self.qpos_adr = np.asarray(host.qpos_adr, int)
         self.qpos0 = np.array(self.m.qpos0, np.float64)
@@ -398,7 +404,8 @@ def state_costs(cfg: Any, problem: Problem, traj: np.ndarray, grad: bool = False
         diff = x[..., pairs[:, 0], :] - x[..., pairs[:, 1], :]  # (..., T, P, 3)
         dist, dhat = _norm_and_unit(diff)
         dp = dist - robot.radii[pairs[:, 0]] - robot.radii[pairs[:, 1]]
-        slf = np.sum(potential(dp, eps), axis=-1) * dt
+        eps_p = np.maximum(np.minimum(eps, robot.pair_cap), 1e-9)
+        slf = np.sum(potential(dp, eps_p), axis=-1) * dt
     else:
         slf = 0.0
 
@@ -417,7 +424,7 @@ def state_costs(cfg: Any, problem: Problem, traj: np.ndarray, grad: bool = False
     g_x = g_x + _gradient_adjoint(c[..., None] * vhat, dt, axis=-3)
     g_x = g_x * dt
     if len(pairs):
-        g_pair = (potential_grad(dp, eps) * dt)[..., None] * dhat  # (..., T, P, 3)
+        g_pair = (potential_grad(dp, eps_p) * dt)[..., None] * dhat  # (..., T, P, 3)
         lead = g_pair.shape[:-2]
         p = g_pair.shape[-2]
         flat = np.moveaxis(g_pair.reshape((-1, p, 3)), 1, 0).reshape(p, -1)
