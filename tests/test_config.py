@@ -1,6 +1,7 @@
 import dataclasses
 import os
 import typing
+from pathlib import Path
 
 import pytest
 import yaml
@@ -301,3 +302,15 @@ def test_kinds_backends_and_planners_come_from_their_tables():
     assert " \\| ".join(map(repr, BACKENDS)) in doc
     for name in PLANNERS:
         assert f"### Planner `{name}`" in doc
+
+
+def test_robot_configs_differ_only_in_paths():
+    """One config serves every robot: the Panda and Baxter MBM configs differ in paths only."""
+
+    root = Path(__file__).resolve().parents[1] / "configs"
+    a = yaml.safe_load((root / "mbm_panda.yaml").read_text())
+    b = yaml.safe_load((root / "mbm_baxter.yaml").read_text())
+    for cfg in (a, b):
+        cfg["problems"].pop("path")
+        cfg.pop("out")
+    assert a == b
