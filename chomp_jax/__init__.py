@@ -5,6 +5,9 @@ The public API is flat; see the README for a tour.
 
 # Must run before JAX creates its CPU backend: sets the XLA:CPU options of chomp_jax._xla.
 from chomp_jax import _xla  # noqa: F401, I001
+from chomp_jax.goals.ik import IKResult, IKStatus, ik
+from chomp_jax.goals.plan import PosePlanResult, PoseStatus, plan_to_pose
+from chomp_jax.goals.pose import PoseGoal, pose_error, pose_goal_from_q
 from chomp_jax.planners.chomp import Chomp, chomp_optax_chain
 from chomp_jax.planners.grid import hyper_grid
 from chomp_jax.planners.base import PlanContext, Planner
@@ -12,6 +15,7 @@ from chomp_jax.planners.optax_transform import covariant_preconditioner, scale_t
 from chomp_jax.planners.stomp import Stomp
 from chomp_jax.problems.problem import Problem, problem_axes, stack_problems
 from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE, Robot
+from chomp_jax.robots.frames import link_pose, link_poses
 from chomp_jax.robots.planar import planar_arm
 from chomp_jax.robots.point import point_robot
 from chomp_jax.solver import (
@@ -40,9 +44,14 @@ __all__ = [
     "STATUS_NAMES",
     "Check",
     "Chomp",
+    "IKResult",
+    "IKStatus",
     "JointLimits",
     "PlanContext",
     "Planner",
+    "PoseGoal",
+    "PosePlanResult",
+    "PoseStatus",
     "Problem",
     "Result",
     "Robot",
@@ -53,11 +62,17 @@ __all__ = [
     "covariant_preconditioner",
     "fine_check",
     "hyper_grid",
+    "ik",
     "jit_solve",
+    "link_pose",
+    "link_poses",
     "load_limits",
     "make_seeds",
+    "plan_to_pose",
     "planar_arm",
     "point_robot",
+    "pose_error",
+    "pose_goal_from_q",
     "problem_axes",
     "scale_to_max_abs",
     "solve",

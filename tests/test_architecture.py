@@ -18,10 +18,13 @@ LAYERS: dict[float, tuple[str, ...]] = {
     0: ("chomp_jax._pytree", "chomp_jax.numerics", "chomp_jax._xla", "chomp_jax.data"),
     1: ("chomp_jax.linalg.*", "chomp_jax.smoothness", "chomp_jax.geometry.*"),
     2: ("chomp_jax.robots.*", "chomp_jax.trajectory", "chomp_jax.timing.*"),
+    2.5: ("chomp_jax.goals.pose",),  # the PoseGoal type, on the robots' link frames
     3: ("chomp_jax.problems.*", "chomp_jax.collision.*"),
     4: ("chomp_jax.costs",),
+    4.5: ("chomp_jax.goals.ik",),  # batched IK on the costs' collision model
     5: ("chomp_jax.planners.*",),
     6: ("chomp_jax.solver.*",),
+    6.5: ("chomp_jax.goals.*",),  # plan_to_pose: IK goals through solve
     7: ("chomp_jax.runtime.*",),
     7.5: ("chomp_jax",),  # the flat public API: anything but app
     8: ("chomp_jax.app.*", "chomp_jax.__main__"),
