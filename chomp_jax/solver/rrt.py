@@ -98,10 +98,15 @@ def _trace(parent: jax.Array, node: jax.Array, length: int) -> jax.Array:
     return jax.lax.scan(up, node, None, length=length)[1]
 
 
+MAX_ITERATIONS = 128
+"""Default iteration budget of ``rrt_connect``."""
+
+
 def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int = 1024,
                 batch: int = 16, step: float = 0.5, bias: float = 0.2,
                 local_fraction: float = 0.3,
-                connect_span: float = 1.5, num_connect: int = 4, max_iterations: int = 128,
+                connect_span: float = 1.5, num_connect: int = 4,
+                max_iterations: int | jax.Array = MAX_ITERATIONS,
                 max_depth: int = 48, num_shortcuts: int = 32) -> GlobalPath:
     """A collision-free path from start to goal by a batched bidirectional RRT.
 
@@ -118,7 +123,7 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         perturbed by N(0, (2 step)²) per joint.
       connect_span: static largest joint move of a connecting segment.
       num_connect: static connecting segments checked per iteration.
-      max_iterations: static iteration budget.
+      max_iterations: iteration budget (a Python int or a traced () integer).
       max_depth: static longest branch (nodes) traced from a tree's root.
       num_shortcuts: static shortcut attempts on the found path.
 

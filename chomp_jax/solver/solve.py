@@ -28,7 +28,7 @@ from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.metric import make_metric
 from chomp_jax.solver.check import MAX_CHECK_CHUNKS, Check, fine_check, min_clearance
 from chomp_jax.solver.result import Result
-from chomp_jax.solver.rrt import GlobalPath, resample_path, rrt_connect
+from chomp_jax.solver.rrt import MAX_ITERATIONS, GlobalPath, resample_path, rrt_connect
 from chomp_jax.solver.seeds import make_seeds, seeds_along
 from chomp_jax.solver.status import Status
 from chomp_jax.solver.validate import validate_inputs
@@ -56,6 +56,12 @@ fine-checked at ``check_resolution``: one that fails is only a seed for the opti
 GLOBAL_ATTEMPTS = 2
 """Most runs of the global stage in one solve (``seeding="auto"``): on arms with many joints
 a search that failed once rarely succeeds on a later try, and each costs many blocks."""
+
+GLOBAL_FIRST_ITERATIONS = 32
+"""Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
+``rrt.MAX_ITERATIONS``): the first one runs after a single block, when the local seeds may
+still succeed, so it must be cheap (a later run, after ``AUTO_LATE_BLOCK`` blocks, searches
+longer)."""
 
 GLOBAL_POLISH_BLOCKS = 3
 """Blocks the optimizer runs after a restart along a global path before a valid candidate
@@ -224,12 +230,14 @@ def solve(
     # The global stage's key is its own, so "local" draws exactly the numbers it always did.
     k_global = jax.random.fold_in(key, 0x676C6F62)
 
-    def global_seeds(attempt: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array, Check]:
+    def global_seeds(attempt: jax.Array, budget: Any = MAX_ITERATIONS
+                     ) -> tuple[jax.Array, jax.Array, jax.Array, Check]:
         # Seeds along a global path; the path's own waypoints (corners kept, so free when
         # the path is) are checked and kept as the fallback result.
         k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
         found: GlobalPath = rrt_connect(problem, k_rrt,
-                                        GLOBAL_RESOLUTION_FACTOR * check_resolution)
+                                        GLOBAL_RESOLUTION_FACTOR * check_resolution,
+                                        max_iterations=budget)
         # Interior waypoints into the limits (an endpoint may lie up to
         # ENDPOINT_LIMIT_TOLERANCE outside them; the check validates what is returned).
         traj = resample_path(found.path, num_waypoints)
@@ -270,7 +278,8 @@ def solve(
                 coarse[cand])
 
     def restart_globally(s: LoopState) -> LoopState:
-        found, along, traj, check = global_seeds(s.block)
+        budget = jnp.where(s.attempts == 0, GLOBAL_FIRST_ITERATIONS, MAX_ITERATIONS)
+        found, along, traj, check = global_seeds(s.block, budget)
         s = s._replace(attempts=s.attempts + 1)
         fresh = s._replace(
             states=init(along), done=jnp.zeros(num_seeds, bool),
