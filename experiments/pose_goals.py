@@ -16,6 +16,14 @@ the first, whose call compiles; the compile column is the first call of the thre
 once for all scenes).
 
     python experiments/pose_goals.py --limit 10
+
+``--random-poses N`` instead times IK alone on N reachable poses of the robot without
+obstacles (forward kinematics of uniform random configurations that MuJoCo C finds free of
+self collision), all in one vmapped call, with and without the collision terms, and
+confirms each solution by MuJoCo C (pose, limits, self collision):
+
+    python experiments/pose_goals.py --random-poses 200
+    python experiments/pose_goals.py --random-poses 100 --robot baxter --link left_gripper
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ import numpy as np
 import chomp_jax as cj
 from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
 from chomp_jax.data import mbm_root
+from chomp_jax.geometry.build import empty_world
 from chomp_jax.problems.mbm import load_scene_folder, pad_problems
 from chomp_jax.robots.mujoco_robot import load_robot
 
@@ -50,6 +59,52 @@ def mujoco_pose_error(model, link, q, position, quat_wxyz):
     return float(np.linalg.norm(data.xpos[body] - np.asarray(position))), angle
 
 
+def random_poses(args, robot, model) -> int:
+    """IK on random reachable poses in one vmapped call, with and without collisions."""
+    world = empty_world()
+    rng = np.random.default_rng(0)
+    qs = []
+    while len(qs) < args.random_poses:
+        q = rng.uniform(model.lower, model.upper)
+        if check_trajectory_mujoco(model, world, q)["valid"]:
+            qs.append(q)
+    goals = cj.pose_goal_from_q(robot, args.link, jax.numpy.asarray(np.stack(qs)), None,
+                                args.position_tolerance, args.orientation_tolerance)
+    problem = cj.Problem(robot, empty_world(), jax.numpy.asarray(qs[0]),
+                         jax.numpy.asarray(qs[0]))
+    print(f"IK, {args.random_poses} random reachable poses of {args.link} ({model.name}), "
+          f"{args.ik_seeds} seeds each, one vmapped call; {jax.numpy.result_type(float)}")
+    print("| collision terms | success | confirmed (MuJoCo C) | median pos. err (mm) | "
+          "median ori. err (mrad) | median valid solutions | time (s) | compile (s) |")
+    print("|---" * 8 + "|")
+    for collision in (False, True):
+        fn = jax.jit(jax.vmap(functools.partial(
+            cj.ik, num_seeds=args.ik_seeds, num_solutions=args.num_goals,
+            include_start=False, collision=collision), in_axes=(None, 0, None)))
+        t = time.perf_counter()
+        jax.block_until_ready(fn(problem, goals, jax.random.key(1)))
+        first = time.perf_counter() - t
+        t = time.perf_counter()
+        res = jax.block_until_ready(fn(problem, goals, jax.random.key(0)))
+        elapsed = time.perf_counter() - t
+        ok = np.asarray(res.success)
+        confirmed = 0
+        for i in np.flatnonzero(ok):
+            q = np.asarray(res.q[i, 0], np.float64)
+            goal_i = jax.tree.map(lambda a, i=i: a[i], goals)
+            pe, oe = mujoco_pose_error(model, args.link, q, goal_i.position, goal_i.orientation)
+            check = check_trajectory_mujoco(model, world, q)
+            confirmed += (pe <= args.position_tolerance and oe <= args.orientation_tolerance
+                          and check["limits_ok"] and (check["self_ok"] or not collision))
+        pe = np.asarray(res.position_error[:, 0])[ok]
+        oe = np.asarray(res.orientation_error[:, 0])[ok]
+        print(f"| {'on' if collision else 'off'} | {ok.sum()} / {ok.size} | {confirmed} | "
+              f"{np.median(pe) * 1e3:.2g} | {np.median(oe) * 1e3:.2g} | "
+              f"{np.median(np.asarray(res.num_valid)):.0f} | {elapsed:.2f} | "
+              f"{first - elapsed:.1f} |", flush=True)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--limit", type=int, default=10, help="problems per scene")
@@ -62,9 +117,14 @@ def main(argv=None) -> int:
     parser.add_argument("--ik-seeds", type=int, default=32)
     parser.add_argument("--seeding", default="local", help="seeding of the vmapped solves")
     parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--random-poses", type=int, default=0,
+                        help="time IK alone on this many random reachable poses")
+    parser.add_argument("--robot", default="panda", help="robot folder (--random-poses)")
     args = parser.parse_args(argv)
 
-    robot, model = load_robot(mbm_root() / "panda")
+    robot, model = load_robot(mbm_root() / args.robot)
+    if args.random_poses:
+        return random_poses(args, robot, model)
     planner = cj.Chomp(obstacle_weight=1000.0, clearance=0.1, max_update=0.1,
                        num_iterations=200)
     ik_options = dict(num_seeds=args.ik_seeds, num_solutions=args.num_goals)

@@ -160,6 +160,7 @@ def ik(
     polish: int = 10,
     restarts: int = 2,
     collision: bool = True,
+    collision_every: int = 1,
     clearance: float = 0.02,
     min_separation: float = 0.1,
     max_step: float = 0.5,
@@ -189,6 +190,9 @@ def ik(
         configuration (as TRAC-IK's random restarts).
       collision: static; False ignores obstacles and self collision entirely (pose and
         limits only; ``collision_free`` then reads True).
+      collision_every: static; the collision potential and its gradient (the costly part
+        of an iteration) are evaluated every this many iterations (and at each restart
+        point); the iterations between take pose-only steps.
       clearance: ε of the collision potential (m): distances below it are pushed away.
       min_separation: two valid solutions closer than this (max-joint distance, rad) are
         duplicates.
@@ -249,13 +253,12 @@ def ik(
         return res, res
 
     def evaluate(q):
-        """Residual (12,), its Jacobian (12, dof), the collision gradient (dof,) and value."""
+        """Residual (12,) and its Jacobian (12, dof) at q."""
         jac, r = jax.jacfwd(residual, has_aux=True)(q)
-        if collision:
-            pot, grad = jax.value_and_grad(_collision_potential, argnums=1)(problem, q, eps)
-        else:
-            pot, grad = jnp.zeros((), dtype), jnp.zeros_like(q)
-        return r, jac, grad, pot
+        return r, jac
+
+    collision_value_grad = jax.vmap(
+        lambda q: jax.value_and_grad(_collision_potential, argnums=1)(problem, q, eps))
 
     eye = jnp.eye(dof, dtype=dtype)
 
@@ -282,19 +285,24 @@ def ik(
             dq = dq + jnp.where(it < num_iterations - polish, dc, 0.0)
         return jnp.clip(q + dq, lo, hi)
 
-    # Iterations at which seeds that are neither near the pose nor free restart at random.
+    # Iterations at which seeds that are neither near the pose nor free restart at random,
+    # and those that evaluate the collision potential (every `collision_every`-th before
+    # the polish, and every restart point, whose test needs it).
     budget = num_iterations - polish
     table = np.full(num_iterations + 1, -1, np.int32)
     for k in range(restarts):
         table[1 + (k + 1) * budget // (restarts + 1)] = k
-    restart_at = jnp.asarray(table)
+    its = np.arange(num_iterations + 1)
+    need = ((its >= 1) & (its <= budget) & (its % collision_every == 1 % collision_every)
+            ) | (table >= 0)
+    restart_at, need = jnp.asarray(table), jnp.asarray(need)
     tol_o = weight * goal.orientation_tolerance  # the tolerance in residual units
 
-    def step(carry, it):
+    def step(carry, it, pot_c, grad_c):
         # The candidate is evaluated once; a rejected one falls back on the carried
         # evaluation of the current iterate, so each iteration runs the kinematics once.
         q, r, jac, grad, pot, cost, lam, cand, q_mark, fresh = carry
-        r_c, jac_c, grad_c, pot_c = evaluate(cand)
+        r_c, jac_c = evaluate(cand)
         cost_c = 0.5 * jnp.dot(r_c, r_c)
         accept = jnp.isfinite(cost_c) & ((cost_c < cost) | (cost_c <= floor))
         pick = lambda a, b: jnp.where(accept, a, b)  # noqa: E731
@@ -314,20 +322,31 @@ def ik(
             cand = jnp.where(again, fresh[jnp.maximum(k, 0)], cand)
             cost = jnp.where(again, jnp.inf, cost)
             lam = jnp.where(again, 1e-3, lam)
-        return (q, r, jac, grad, pot, cost, lam, cand, q_mark, fresh), None
+        return q, r, jac, grad, pot, cost, lam, cand, q_mark, fresh
+
+    def body(carry, it):
+        # Seeds are vmapped inside the loop, so whether this iteration evaluates the
+        # collision potential is one unbatched lax.cond (also under an outer vmap).
+        cand = carry[7]
+        zeros = (jnp.zeros(num_seeds, dtype), jnp.zeros_like(cand))
+        if collision:
+            pot_c, grad_c = jax.lax.cond(need[it], collision_value_grad, lambda c: zeros, cand)
+        else:
+            pot_c, grad_c = zeros
+        return jax.vmap(step, in_axes=(0, None, 0, 0))(carry, it, pot_c, grad_c), None
 
     def run(q0, fresh):
-        zero_r = jnp.zeros(12, dtype)
-        carry0 = (q0, zero_r, jnp.zeros((12, dof), dtype), jnp.zeros_like(q0),
-                  jnp.zeros((), dtype), jnp.asarray(jnp.inf, dtype), jnp.asarray(1e-3, dtype),
-                  q0, q0, fresh)
+        n = (num_seeds,)
+        carry0 = (q0, jnp.zeros(n + (12,), dtype), jnp.zeros(n + (12, dof), dtype),
+                  jnp.zeros_like(q0), jnp.zeros(n, dtype), jnp.full(n, jnp.inf, dtype),
+                  jnp.full(n, 1e-3, dtype), q0, q0, fresh)
         # One extra iteration: the first evaluates the seed.
-        (q, *_, q_mark, _), _ = jax.lax.scan(step, carry0, jnp.arange(num_iterations + 1))
-        return q, jnp.max(jnp.abs(q - q_mark)) < 1e-6
+        (q, *_, q_mark, _), _ = jax.lax.scan(body, carry0, jnp.arange(num_iterations + 1))
+        return q, jnp.max(jnp.abs(q - q_mark), axis=-1) < 1e-6
 
     fresh = lo_s + jax.random.uniform(k_restart, (num_seeds, max(restarts, 1), dof),
                                       dtype) * (hi_s - lo_s)
-    qs, converged = jax.vmap(run)(seeds, jnp.clip(fresh, lo, hi))  # (N, dof), (N,)
+    qs, converged = run(seeds, jnp.clip(fresh, lo, hi))  # (N, dof), (N,)
 
     # Judge every seed by forward kinematics and the sphere model, not by its cost.
     x, r = link_pose(robot, goal.link, qs, goal.offset)
