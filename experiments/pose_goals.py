@@ -115,7 +115,10 @@ def main(argv=None) -> int:
     parser.add_argument("--num-goals", type=int, default=4, help="IK solutions planned to")
     parser.add_argument("--seeds-per-goal", type=int, default=4, help="solve seeds per goal")
     parser.add_argument("--ik-seeds", type=int, default=32)
-    parser.add_argument("--seeding", default="local", help="seeding of the vmapped solves")
+    parser.add_argument("--strategy", default="batch", choices=("batch", "sequential"))
+    parser.add_argument("--seeding", default=None,
+                        help="seeding of the solves (default: local for batch, auto for "
+                             "sequential)")
     parser.add_argument("--no-baseline", action="store_true")
     parser.add_argument("--random-poses", type=int, default=0,
                         help="time IK alone on this many random reachable poses")
@@ -131,12 +134,14 @@ def main(argv=None) -> int:
     ik_fn = jax.jit(functools.partial(cj.ik, **ik_options))
     plan_fn = jax.jit(functools.partial(
         cj.plan_to_pose, num_goals=args.num_goals, ik_options=dict(num_seeds=args.ik_seeds),
-        num_waypoints=32, num_seeds=args.seeds_per_goal, seeding=args.seeding))
+        num_waypoints=32, num_seeds=args.seeds_per_goal, strategy=args.strategy,
+        **({} if args.seeding is None else dict(seeding=args.seeding))))
     joint_fn = cj.jit_solve(num_waypoints=32, num_seeds=16)
 
     print(f"pose goals on {args.link}, tolerance {args.position_tolerance * 1e3:g} mm / "
           f"{args.orientation_tolerance:g} rad; {args.num_goals} IK goals x "
-          f"{args.seeds_per_goal} seeds, seeding {args.seeding!r}; "
+          f"{args.seeds_per_goal} seeds, strategy {args.strategy}, seeding "
+          f"{args.seeding or ('local' if args.strategy == 'batch' else 'auto')}; "
           f"{jax.devices()[0].platform}, {jax.numpy.result_type(float)}")
     header = ("| scene | problems | IK valid | pose success | confirmed (MuJoCo C) | "
               "median pos. err (mm) | median ori. err (mrad) | median IK (s) | "

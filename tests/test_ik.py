@@ -186,3 +186,25 @@ def test_plan_to_pose_reaches_the_pose_of_the_joint_goal(panda):
     out = plan(problem, far, planner, jax.random.key(0))
     assert not bool(out.success) and int(out.status) == cj.PoseStatus.NO_IK_SOLUTION
     assert not np.any(np.asarray(out.goal_success))
+
+
+def test_plan_to_pose_sequential_stops_at_the_first_success(panda):
+    robot, model, problems = panda
+    problem = problems[1]
+    goal = cj.pose_goal_from_q(robot, LINK, problem.goal)
+    plan = jax.jit(functools.partial(
+        cj.plan_to_pose, num_goals=2, strategy="sequential", ik_options=dict(num_seeds=16),
+        num_waypoints=24, num_seeds=4, seeding="local"))
+    planner = cj.Chomp(obstacle_weight=1000.0, clearance=0.1, max_update=0.1,
+                       num_iterations=100)
+    out = plan(problem, goal, planner, jax.random.key(0))
+    assert bool(out.success) and int(out.goal_index) == 0  # valid IK slots come first
+    assert np.asarray(out.goal_success).tolist() == [True, False]
+    assert np.isinf(float(out.goal_cost[1])) and int(out.ik.num_valid) == 2  # not tried
+    traj = np.asarray(out.result.trajectory)
+    pe, oe = mujoco_errors(model, goal, traj[-1])
+    assert pe <= 1e-3 and oe <= 1e-2
+    np.testing.assert_allclose(traj[-1], np.asarray(out.ik.q[0]), atol=0)
+    assert check_trajectory_mujoco(model, problem.world, densify_path(traj, 0.005))["valid"]
+    with pytest.raises(ValueError, match="strategy"):
+        cj.plan_to_pose(problem, goal, planner, jax.random.key(0), strategy="greedy")

@@ -2,8 +2,10 @@
 
 ``plan_to_pose`` runs ``chomp_jax.goals.ik.ik`` for the pose, turns its K slots into K
 joint-goal problems (same robot, world and start), solves them in one ``jax.vmap`` of
-``chomp_jax.solve`` and keeps the valid trajectory of lowest objective. The solver loop is
-untouched: each member is an ordinary joint-goal solve.
+``chomp_jax.solve`` and keeps the valid trajectory of lowest objective
+(``strategy="batch"``), or solves them one by one until the first success
+(``strategy="sequential"``). The solver loop is untouched: each is an ordinary joint-goal
+solve.
 
 Success is judged independently of the optimizer: the solver's fine check passed (its
 ``Result.success``), the goal came from a valid IK slot, and forward kinematics of the
@@ -78,6 +80,40 @@ class PosePlanResult(NamedTuple):
         return np.vectorize(pose_status_name, otypes=[object])(np.asarray(self.status))
 
 
+STRATEGIES = ("batch", "sequential")
+"""Values of ``plan_to_pose(..., strategy=...)``."""
+
+
+def _sequential(problem, goal, planner, sol, goals, keys, solve_options):
+    """Solve the valid IK goals one after the other until one succeeds (a while_loop)."""
+    def one(i):
+        p = Problem(problem.robot, problem.world, problem.start, goals[i], name=problem.name)
+        return solve(p, planner, keys[i], **solve_options)
+
+    shapes = jax.eval_shape(one, 0)
+    num_goals = goals.shape[0]
+    results = jax.tree_util.tree_map(
+        lambda s: jnp.zeros((num_goals,) + s.shape, s.dtype), shapes)
+    results = results._replace(cost=jnp.full(num_goals, jnp.inf, shapes.cost.dtype),
+                               status=jnp.full(num_goals, -1, shapes.status.dtype))
+
+    def cond(carry):
+        i, _, done = carry
+        return (i < num_goals) & ~done & sol.valid[jnp.minimum(i, num_goals - 1)]
+
+    def body(carry):
+        i, res, _ = carry
+        r = one(i)
+        pe, oe = pose_error(problem.robot, goal, r.trajectory[-1])
+        ok = r.success & (pe <= goal.position_tolerance) & (oe <= goal.orientation_tolerance)
+        res = jax.tree_util.tree_map(lambda a, b: a.at[i].set(b), res, r)
+        return i + 1, res, ok
+
+    _, results, _ = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), results,
+                                                    jnp.zeros((), bool)))
+    return results
+
+
 def plan_to_pose(
     problem: Problem,
     goal: PoseGoal,
@@ -85,6 +121,7 @@ def plan_to_pose(
     key: jax.Array,
     *,
     num_goals: int = 4,
+    strategy: str = "batch",
     ik_options: dict[str, Any] | None = None,
     **solve_options: Any,
 ) -> PosePlanResult:
@@ -99,18 +136,27 @@ def plan_to_pose(
       planner: a ``Planner`` (``Chomp``, ``Stomp``).
       key: PRNG key (IK seeds and the solves).
       num_goals: static K, IK solutions planned to in one batch.
+      strategy: static; ``"batch"``: the K goals are solved together in one ``jax.vmap``
+        of ``solve`` and the valid trajectory of lowest objective is kept (the batch runs
+        as long as its slowest member). ``"sequential"``: the valid goals are solved one
+        after another in IK order (nearest the start first) inside a ``lax.while_loop``,
+        which stops at the first success (slots not tried read ``status`` −1 and cost
+        +inf in ``goal_cost``).
       ik_options: static keyword options of ``ik`` (``num_seeds``, ``clearance``, ...);
         ``num_solutions`` is ``num_goals``.
       **solve_options: static keyword options of ``chomp_jax.solve`` (``num_waypoints``,
-        ``num_seeds``, ...). ``seeding`` defaults to ``"local"`` here, not ``solve``'s
-        ``"auto"``: under ``jax.vmap`` the global stage's ``lax.cond`` runs both branches for
-        every member in every block, so ``"auto"`` costs several times more per goal on easy
-        problems; pass ``seeding="auto"`` for scenes that need the global stage.
+        ``num_seeds``, ...). ``seeding`` defaults to ``"local"`` for ``"batch"``, not
+        ``solve``'s ``"auto"`` (which ``"sequential"`` keeps): under ``jax.vmap`` the global
+        stage's ``lax.cond`` runs both branches for every member in every block, so
+        ``"auto"`` costs several times more per goal on easy problems; pass
+        ``seeding="auto"`` for scenes that need the global stage.
 
     Returns:
       ``PosePlanResult``.
     """
-    solve_options.setdefault("seeding", "local")
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
+    solve_options.setdefault("seeding", "local" if strategy == "batch" else "auto")
     ik_options = dict(ik_options or {})
     ik_options["num_solutions"] = num_goals
     ik_options.setdefault("num_seeds", max(32, num_goals))
@@ -118,13 +164,17 @@ def plan_to_pose(
     sol = ik(problem, goal, k_ik, **ik_options)
 
     goals = sol.q.astype(problem.start.dtype)
-    problems = Problem(problem.robot, problem.world, problem.start, goals, name=problem.name)
-    axes = Problem(robot=jax.tree_util.tree_map(lambda _: None, problem.robot),
-                   world=jax.tree_util.tree_map(lambda _: None, problem.world),
-                   start=None, goal=0)
     keys = jax.random.split(k_plan, num_goals)
-    results = jax.vmap(lambda p, k: solve(p, planner, k, **solve_options),
-                       in_axes=(axes, 0))(problems, keys)
+    if strategy == "batch":
+        problems = Problem(problem.robot, problem.world, problem.start, goals,
+                           name=problem.name)
+        axes = Problem(robot=jax.tree_util.tree_map(lambda _: None, problem.robot),
+                       world=jax.tree_util.tree_map(lambda _: None, problem.world),
+                       start=None, goal=0)
+        results = jax.vmap(lambda p, k: solve(p, planner, k, **solve_options),
+                           in_axes=(axes, 0))(problems, keys)
+    else:
+        results = _sequential(problem, goal, planner, sol, goals, keys, solve_options)
 
     # Independent of the optimizer: forward kinematics of each returned last waypoint.
     pos_err, ori_err = pose_error(problem.robot, goal, results.trajectory[:, -1])
