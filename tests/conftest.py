@@ -9,6 +9,10 @@ import jax  # noqa: E402
 # References are float64 (SciPy, finite differences); the library works in both precisions.
 jax.config.update("jax_enable_x64", True)
 
+# The shared MotionBenchMaker data, through the data-root option ($CHOMP_JAX_DATA, default
+# ../shared/data beside the repository); tests that need it skip where it is missing.
 SHARED_MBM = os.path.join(
-    os.path.dirname(__file__), "..", "..", "shared", "data", "motionbenchmaker"
+    os.environ.get("CHOMP_JAX_DATA")
+    or os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data"),
+    "motionbenchmaker",
 )

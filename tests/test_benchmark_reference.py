@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import SHARED_MBM
 
 from chomp_jax import Chomp, PlanContext, Stomp
 from chomp_jax.collision import SpheresBackend
@@ -153,8 +154,7 @@ def test_reference_noise_is_the_library_noise():
     np.testing.assert_allclose(ref.sample_noise(rm, z), eps, rtol=0, atol=1e-10)
 
 
-PANDA = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data", "motionbenchmaker",
-                     "panda")
+PANDA = os.path.join(SHARED_MBM, "panda")
 
 
 @pytest.mark.skipif(not os.path.isdir(PANDA), reason="MotionBenchMaker data not found")
