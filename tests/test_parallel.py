@@ -53,7 +53,9 @@ SCRIPT = textwrap.dedent("""
     probs = runtime.ProblemSet(("a", "b", "c"), dataclasses.replace(
         base.take(np.zeros(3, int)), goal=goals))
     keys = runtime.problem_keys(cfg.seed, 3)
-    opts = commands.solve_kwargs(cfg)
+    # Sharding is what is tested; the global seeding stage (tested elsewhere) is left out
+    # to halve the two subprocesses' compile time.
+    opts = {**commands.solve_kwargs(cfg), "seeding": "local"}
     mesh = parallel.device_mesh() if layout == "two" else parallel.device_mesh(
         jax.devices()[:1])
     pc = cfg.planner("chomp")

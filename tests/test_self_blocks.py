@@ -87,8 +87,9 @@ def test_self_cost_blocks_and_dense_match_numpy_with_caps(name):
     got = jax.jit(lambda x: robot.self_cost(robot.sphere_centers(x), 0.1, obstacle_potential))(q)
     np.testing.assert_allclose(np.asarray(got), ref, rtol=2e-4, atol=1e-4)
     assert np.sum(ref > 0) >= 3  # random configurations bring pairs inside the clearance
-    # The gradient of the dense/blocks path equals the gather path's (autodiff of NumPy's
-    # formula in JAX).
+    if robot.self_blocks:
+        return  # the blocks' gradient: test_panda_blocks_equal_gather_values_and_gradients
+    # The gradient of the dense path equals the gather path's (autodiff of NumPy's formula).
     gather = dataclasses.replace(robot, self_blocks=())
 
     def ref_cost(r, x):

@@ -26,7 +26,11 @@ from chomp_jax.problems.builtin import seed_point2d, spheres_world
 
 T, S = 24, 4
 CHECK_POINTS = 1024
-solve_jit = jax.jit(partial(solve, num_waypoints=T, num_seeds=S))
+# The loop, checks and statuses without the global seeding stage (tests/test_global_seeding.py
+# covers it; seeding="auto", the default, roughly doubles each compile). Tests that need the
+# default say so.
+solve_jit = jax.jit(partial(solve, num_waypoints=T, num_seeds=S, seeding="local"))
+solve_default = jax.jit(partial(solve, num_waypoints=T, num_seeds=S))
 
 
 def np_min_distance(traj, centers, radii):
@@ -81,7 +85,7 @@ def assert_result_checks_out(res, problem):
 @cache
 def default_result(name):
     planner = {"chomp": Chomp(), "stomp": Stomp()}[name]
-    return solve_jit(seed_point2d(), planner, jax.random.PRNGKey(0))
+    return solve_default(seed_point2d(), planner, jax.random.PRNGKey(0))
 
 
 # ---------------------------------------------------------------- jit, defaults
@@ -222,7 +226,7 @@ def test_vmap_over_problems_equals_loop():
         )
     )
     batched = batched_solve(stacked, Chomp(), keys)
-    singles = [solve_jit(p, Chomp(), k) for p, k in zip(PROBLEMS, keys, strict=True)]
+    singles = [solve_default(p, Chomp(), k) for p, k in zip(PROBLEMS, keys, strict=True)]
     assert_results_equal(batched, singles)
     assert np.all(np.asarray(batched.success))
     for i, p in enumerate(PROBLEMS):
@@ -238,7 +242,7 @@ TRACES = {"sweep": 0}
 
 def _counted_solve(problem, planner, key):
     TRACES["sweep"] += 1  # a Python side effect: runs once per trace, never per call
-    return solve(problem, planner, key, num_waypoints=T, num_seeds=S)
+    return solve(problem, planner, key, num_waypoints=T, num_seeds=S, seeding="local")
 
 
 PLANNER_AXES = Chomp(
@@ -392,7 +396,7 @@ def test_overflow_during_chomp_ends_nonfinite():
     assert status_name(res.status) == "nonfinite", status_name(res.status)
     # With the global stage (the default), the global path's own waypoints may come back,
     # never an optimized (non-finite) seed, and only if they pass the check.
-    res = solve_jit(straight_seed_problem(), planner, jax.random.PRNGKey(0))
+    res = solve_default(straight_seed_problem(), planner, jax.random.PRNGKey(0))
     if bool(res.success):
         assert int(res.seed_index) == -1 and bool(res.global_seeded)
         assert_result_checks_out(res, straight_seed_problem())
@@ -442,7 +446,7 @@ def test_nan_obstacle_bypassing_validation_is_never_success():
 def test_endpoint_inside_obstacle_is_infeasible(planner, which):
     p = seed_point2d()
     p = dataclasses.replace(p, **{which: jnp.asarray([0.2, 0.1])})  # inside the disc
-    res = solve_jit(p, planner, jax.random.PRNGKey(0))
+    res = solve_default(p, planner, jax.random.PRNGKey(0))
     assert not bool(res.success)
     assert status_name(res.status) == "infeasible_endpoints"
     # The loop stops after its first check (the endpoints never move).
