@@ -16,3 +16,23 @@ SHARED_MBM = os.path.join(
     or os.path.join(os.path.dirname(__file__), "..", "..", "shared", "data"),
     "motionbenchmaker",
 )
+
+
+class CompileCounter:
+    """Counts XLA backend compilations while active."""
+
+    EVENT = "/jax/core/compile/backend_compile_duration"
+
+    def __init__(self):
+        self.count = 0
+
+    def __call__(self, event, duration, **kwargs):
+        if event == self.EVENT:
+            self.count += 1
+
+    def __enter__(self):
+        jax.monitoring.register_event_duration_secs_listener(self)
+        return self
+
+    def __exit__(self, *exc):
+        jax.monitoring.unregister_event_duration_listener(self)

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import tiny_mbm
+from conftest import CompileCounter
 
 import chomp_jax as cj
 from chomp_jax.app import cli
@@ -31,26 +32,6 @@ from chomp_jax.solver.validate import (
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 SEED_CONFIG = os.path.join(ROOT, "configs", "seed_point2d.yaml")
-
-
-class CompileCounter:
-    """Counts XLA backend compilations while active."""
-
-    EVENT = "/jax/core/compile/backend_compile_duration"
-
-    def __init__(self):
-        self.count = 0
-
-    def __call__(self, event, duration, **kwargs):
-        if event == self.EVENT:
-            self.count += 1
-
-    def __enter__(self):
-        jax.monitoring.register_event_duration_secs_listener(self)
-        return self
-
-    def __exit__(self, *exc):
-        jax.monitoring.unregister_event_duration_listener(self)
 
 
 @pytest.fixture(scope="module")
