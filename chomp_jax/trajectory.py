@@ -75,28 +75,3 @@ def points_at_arclength(traj: jax.Array, cum: jax.Array, s: jax.Array) -> jax.Ar
     seg_len = seg[idx]
     frac = jnp.where(seg_len > 0, (s - cum[idx]) / jnp.where(seg_len > 0, seg_len, 1.0), 0.0)
     return traj[idx] + frac[:, None] * (traj[idx + 1] - traj[idx])
-
-
-def resample_by_arclength(traj: jax.Array, num_points: int) -> tuple[jax.Array, jax.Array]:
-    """Points along the piecewise-linear trajectory, evenly spaced in max-joint arclength.
-
-    Linear interpolation between waypoints moves every joint by at most the inf-norm
-    arclength travelled, so consecutive points (and the waypoints themselves, which are
-    included) differ by at most ``spacing`` in every joint.
-
-    Args:
-      traj: (T, dof) waypoints.
-      num_points: number of extra points M (static).
-
-    Returns:
-      points: (T + M, dof) waypoints followed by the resampled points.
-      spacing: () the largest per-joint step between consecutive checked configurations.
-    """
-    cum = arclength(traj)
-    total = cum[-1]
-    s = (jnp.arange(num_points, dtype=traj.dtype) + 0.5) / num_points * total
-    pts = points_at_arclength(traj, cum, s)
-    # Points sit at the centres of M equal arclength cells, so together with the waypoints
-    # no gap exceeds one cell.
-    spacing = total / num_points
-    return jnp.concatenate([traj, pts], axis=0), spacing

@@ -124,15 +124,20 @@ def urdf_velocity_limits(urdf_path: str | Path) -> dict[str, float]:
         name, limit = joint.get("name"), joint.find("limit")
         if joint.get("type") == "fixed" or limit is None or limit.get("velocity") is None:
             continue
-        try:
-            v = float(limit.get("velocity"))
-        except ValueError:
-            v = math.nan
+        v = _positive(limit.get("velocity"))
         if not v > 0:
             raise ValueError(f"{path}: joint {name!r}: <limit velocity=...> must be > 0, "
                              f"got {limit.get('velocity')!r}")
         out[name] = v
     return out
+
+
+def _positive(value: Any) -> float:
+    """``float(value)``, NaN where it is not a number (callers require > 0)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def _section(
@@ -157,10 +162,7 @@ def _section(
         items = dict.fromkeys(names, value)
     out = {}
     for name, v in items.items():
-        try:
-            f = float(v)
-        except (TypeError, ValueError):
-            f = math.nan
+        f = _positive(v)
         if not f > 0:
             raise ValueError(f"{where}: {kind}.{name}: limit must be a positive number "
                              f"(.inf: unbounded), got {v!r}")

@@ -323,7 +323,7 @@ def time_parameterize(
       limits: ``JointLimits`` of dof joints. Velocity and acceleration must bound the motion
         (a joint may be unbounded if others limit the path there); jerk may be ``inf``
         (off).
-      dt: static control period in seconds (default 10 ms; 1 ms works).
+      dt: static control period in seconds (default 0.01; 0.001 works).
       max_duration: static length of the sample buffer in seconds, used when
         ``num_samples`` is None: S = round(max_duration / dt) + 1.
       num_samples: static number S of output samples (overrides ``max_duration``).

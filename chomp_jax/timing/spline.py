@@ -184,7 +184,7 @@ def spline_points(
     one of the samples; the first and last samples are the first and last waypoints exactly.
     With ``spacing="arclength"`` consecutive samples are (nearly)
     equally far apart in the max-norm over joints (the fine check's measure: the largest
-    per-joint step), found on a grid 8× finer than ``num_points`` and evaluated exactly
+    per-joint step), found on a grid of 8 · ``num_points`` path parameters and evaluated exactly
     on the spline. Either way every sample lies on the curve ``time_parameterize`` follows.
 
     Args:
