@@ -34,6 +34,7 @@ from chomp_jax.solver import (
 from chomp_jax.timing import (
     JointLimits,
     TimedTrajectory,
+    TimingSpec,
     load_limits,
     spline_points,
     time_parameterize,
@@ -58,6 +59,7 @@ __all__ = [
     "Status",
     "Stomp",
     "TimedTrajectory",
+    "TimingSpec",
     "chomp_optax_chain",
     "covariant_preconditioner",
     "fine_check",

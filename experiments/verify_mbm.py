@@ -1,8 +1,10 @@
 """Confirm every claimed success of an MBM run with MuJoCo C (independent of the JAX code).
 
 For each record of ``results.jsonl`` with ``success: true``, the problem is reloaded from its
-MotionBenchMaker files in float64, the trajectory is resampled on its own grid (every segment
-split uniformly so that no joint moves more than ``--resolution`` rad between configurations),
+MotionBenchMaker files in float64, the motion between the trajectory's waypoints (``--curve``:
+the natural cubic spline through them that ``solve`` checks and times by default, evaluated
+by SciPy, or the straight segments) is sampled so that no joint moves more than
+``--resolution`` rad between configurations (``densify_path``),
 and ``chomp_jax.collision.check.check_trajectory_mujoco`` tests every configuration with
 MuJoCo's ``mj_kinematics`` and ``mj_geomDistance`` (robot spheres vs the scene's real boxes,
 cylinders and spheres) plus sphere-pair self-collision and joint limits; the endpoints must
@@ -33,6 +35,24 @@ from chomp_jax.problems.mbm import load_problem  # noqa: E402
 from chomp_jax.robots.mujoco_robot import load_robot  # noqa: E402
 
 
+def _run_curve(metadata: Path) -> str:
+    """The ``curve`` solve option a run used (its metadata), ``"spline"`` if none is recorded."""
+    try:
+        meta = json.loads(metadata.read_text())
+    except (OSError, ValueError):
+        return "spline"
+    found = [v for k, v in _flat_items(meta) if k.endswith("curve") and isinstance(v, str)]
+    return found[0] if found else "spline"
+
+
+def _flat_items(d, prefix=""):
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield from _flat_items(v, f"{prefix}{k}.")
+    else:
+        yield prefix.rstrip("."), d
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", type=Path)
@@ -41,11 +61,16 @@ def main(argv=None) -> int:
     parser.add_argument("--scenes", type=Path, default=None,
                         help="folder holding the scene folders (default: the robot folder)")
     parser.add_argument("--resolution", type=float, default=0.005)
+    parser.add_argument("--curve", choices=("spline", "linear"), default=None,
+                        help="the motion between waypoints to confirm (default: the run's "
+                             "solve.curve from metadata.json, else spline, solve's default)")
     args = parser.parse_args(argv)
     robot_dir = args.robot or (mbm_root() / "panda")
     scenes_dir = args.scenes or robot_dir
     robot, model = load_robot(robot_dir)
     records = [json.loads(line) for line in args.results.read_text().splitlines() if line]
+    curve = args.curve or _run_curve(args.results.parent / "metadata.json")
+    print(f"confirming the {curve} curve through each trajectory's waypoints")
     per_scene: dict[str, dict[str, int]] = {}
     rejected = []
     for rec in records:
@@ -61,7 +86,7 @@ def main(argv=None) -> int:
         traj = np.asarray(rec["trajectory"], np.float64)
         ends_ok = (np.allclose(traj[0], np.asarray(prob.start), atol=1e-6)
                    and np.allclose(traj[-1], np.asarray(prob.goal), atol=1e-6))
-        check = check_trajectory_mujoco(model, prob.world, densify_path(traj, args.resolution))
+        check = check_trajectory_mujoco(model, prob.world, densify_path(traj, args.resolution, curve))
         if check["valid"] and ends_ok:
             row["confirmed"] += 1
         else:

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.interpolate import CubicSpline
 
 from chomp_jax import (
     Chomp,
@@ -74,10 +75,12 @@ def assert_result_checks_out(res, problem):
     assert traj.shape == (T, 2)
     np.testing.assert_array_equal(traj[0], problem.start)
     np.testing.assert_array_equal(traj[-1], problem.goal)
-    exact = np_min_distance(traj, problem.world.spheres.center, problem.world.spheres.radius)
-    # The check samples the path, so it can only overestimate the true minimum, by at most
-    # the sample spacing.
-    assert exact <= float(res.min_distance) + 1e-12
+    # The checked curve is solve's default, the natural spline through the waypoints (SciPy).
+    dense = _dense_curve(traj, "spline", 20_001)
+    exact = np_min_distance(dense, problem.world.spheres.center, problem.world.spheres.radius)
+    # The check samples the curve, so it can only overestimate the true minimum, by at most
+    # the sample spacing (plus the reference's own sampling of 1/20,000 of the path).
+    assert exact <= float(res.min_distance) + 1e-6
     assert float(res.min_distance) - exact <= float(res.check_spacing) + 1e-12
     assert bool(res.success) == (exact >= -float(res.check_spacing))
 
@@ -108,7 +111,7 @@ def test_jitted_solve_succeeds_with_defaults(name):
 # ---------------------------------------------------------------- fine check vs NumPy
 
 
-fine_check_jit = jax.jit(fine_check, static_argnums=3)
+fine_check_jit = jax.jit(fine_check, static_argnums=3, static_argnames="curve")
 
 
 def _detour(num_waypoints, radius):
@@ -118,12 +121,19 @@ def _detour(num_waypoints, radius):
     return traj
 
 
-@pytest.mark.parametrize(
-    "case",
-    ["chord_cuts_disc", "free_detour", "straight_line", "grazing"],
-)
-def test_fine_check_agrees_with_dense_numpy(case):
-    problem = seed_point2d()
+def _dense_curve(traj, curve, n=200_001):
+    """The checked curve, independently: straight segments or SciPy's natural cubic spline."""
+    s = np.linspace(0.0, 1.0, len(traj))
+    u = np.linspace(0.0, 1.0, n)
+    if curve == "linear":
+        return np.stack([np.interp(u, s, traj[:, j]) for j in range(traj.shape[1])], axis=1)
+    return CubicSpline(s, traj, bc_type="natural")(u)
+
+
+CHECK_CASES = ["chord_cuts_disc", "free_detour", "straight_line", "grazing"]
+
+
+def _check_case(case):
     if case == "chord_cuts_disc":
         # Every waypoint is outside the disc, but a segment between two of them cuts it.
         traj = np.array([[-1.0, 0.0], [-0.45, 0.35], [0.45, 0.35], [1.0, 0.0]])
@@ -137,19 +147,63 @@ def test_fine_check_agrees_with_dense_numpy(case):
         traj = _detour(T, 1.0) * 0.501
         traj[0], traj[-1] = [-1.0, 0.0], [1.0, 0.0]
         assert np.all(np.linalg.norm(traj, axis=1) - 0.5 > 0)
-    info = fine_check_jit(problem, jnp.asarray(traj), 0.005, CHECK_POINTS)
-    exact = np_min_distance(traj, [[0.0, 0.0]], [0.5])
+    return traj
+
+
+@pytest.mark.parametrize("curve", ["linear", "spline"])
+@pytest.mark.parametrize("case", CHECK_CASES)
+def test_fine_check_agrees_with_dense_numpy(case, curve):
+    problem = seed_point2d()
+    traj = _check_case(case)
+    info = fine_check_jit(problem, jnp.asarray(traj), 0.005, CHECK_POINTS, curve=curve)
+    dense = _dense_curve(traj, curve)
+    exact = float(np.min(np.linalg.norm(dense, axis=1)) - 0.5)
+    if curve == "linear":
+        assert exact == pytest.approx(np_min_distance(traj, [[0.0, 0.0]], [0.5]), abs=1e-8)
     spacing = float(info.spacing)
     assert spacing <= 0.005
-    assert exact <= float(info.min_distance) + 1e-12
+    # Every checked configuration lies on the curve (the minimum is bracketed by the
+    # exact one) and none is farther than the spacing from the curve's closest point.
+    assert exact <= float(info.min_distance) + 1e-9
     assert float(info.min_distance) - exact <= spacing
     assert bool(info.collision_free) == (float(info.min_distance) >= 0)
+    if case != "grazing":
+        assert bool(info.valid) == (exact >= 0)
     expected_valid = {"chord_cuts_disc": False, "free_detour": True, "straight_line": False}
     if case in expected_valid:
         assert bool(info.valid) == expected_valid[case]
-        assert (exact >= 0) == expected_valid[case]
     if case == "straight_line":
         np.testing.assert_allclose(float(info.min_distance), -0.5, atol=spacing)
+
+
+def test_spline_check_catches_a_spline_that_leaves_the_free_space():
+    # Waypoints around a disc with a corner: the straight segments keep clear of it, the
+    # spline through the same waypoints swings into it. Each check judges its own curve.
+    traj = np.array([[-1.0, 0.0], [-0.5, 0.0], [0.0, 0.5], [0.5, 0.0], [1.0, 0.0]])
+    spline, line = _dense_curve(traj, "spline", 20_001), _dense_curve(traj, "linear", 20_001)
+    off = np.min(np.linalg.norm(spline[:, None] - line[None, ::10], axis=-1), axis=1)
+    center = spline[np.argmax(off)]  # the spline's point farthest from the segments
+    radius = 0.5 * float(np.max(off))
+    problem = disc_problem(tuple(center), radius, (-1.0, 0.0), (1.0, 0.0))
+    exact = {c: float(np.min(np.linalg.norm(_dense_curve(traj, c) - center, axis=1))
+                      - radius) for c in ("linear", "spline")}
+    assert exact["linear"] > 0 > exact["spline"]  # the case does what it says
+    for curve in ("linear", "spline"):
+        info = fine_check_jit(problem, jnp.asarray(traj), 0.005, CHECK_POINTS, curve=curve)
+        assert bool(info.valid) == (exact[curve] > 0)
+        assert float(info.min_distance) == pytest.approx(exact[curve], abs=float(info.spacing))
+
+
+def test_spline_check_enforces_joint_limits_between_waypoints():
+    # The waypoints sit at the upper limit of joint 1; the natural spline overshoots it.
+    problem = disc_problem((5.0, 5.0), 0.1, (-1.0, 0.0), (1.0, 0.0))
+    hi = np.asarray(problem.robot.upper)
+    traj = np.array([[-1.0, 0.0], [-0.5, hi[1]], [0.5, hi[1]], [1.0, 0.0]])
+    assert np.max(_dense_curve(traj, "spline")[:, 1]) > hi[1]
+    lin = fine_check_jit(problem, jnp.asarray(traj), 0.005, CHECK_POINTS, curve="linear")
+    spl = fine_check_jit(problem, jnp.asarray(traj), 0.005, CHECK_POINTS, curve="spline")
+    assert bool(lin.in_limits) and bool(lin.valid)
+    assert not bool(spl.in_limits) and not bool(spl.valid)
 
 
 @pytest.mark.parametrize("check_points", [64, 97])
@@ -158,8 +212,8 @@ def test_fine_check_in_chunks_meets_resolution_on_a_long_path(check_points):
     problem = seed_point2d()
     traj = _detour(T, 0.8)
     length = float(np.sum(np.max(np.abs(np.diff(traj, axis=0)), axis=1)))
-    info = jax.jit(fine_check, static_argnums=(3, 4))(problem, jnp.asarray(traj), 0.005,
-                                                       check_points, 64)
+    info = jax.jit(fine_check, static_argnums=(3, 4, 5))(problem, jnp.asarray(traj), 0.005,
+                                                          check_points, 64, "linear")
     chunks = int(np.ceil(length / (0.005 * check_points)))
     assert chunks > 1
     np.testing.assert_allclose(float(info.spacing), length / (chunks * check_points), rtol=1e-5)
@@ -168,8 +222,8 @@ def test_fine_check_in_chunks_meets_resolution_on_a_long_path(check_points):
     exact = np_min_distance(traj, [[0.0, 0.0]], [0.5])
     assert exact <= float(info.min_distance) <= exact + float(info.spacing)
     # Too few chunks allowed: the check says so instead of passing.
-    capped = jax.jit(fine_check, static_argnums=(3, 4))(problem, jnp.asarray(traj), 0.005,
-                                                        check_points, 2)
+    capped = jax.jit(fine_check, static_argnums=(3, 4, 5))(problem, jnp.asarray(traj), 0.005,
+                                                           check_points, 2, "linear")
     assert not bool(capped.fine_enough) and not bool(capped.valid)
     np.testing.assert_allclose(float(capped.spacing), length / (2 * check_points), rtol=1e-5)
 

@@ -40,20 +40,45 @@ def _plane_quat(normal: np.ndarray) -> np.ndarray:
     return quat
 
 
-def densify_path(traj: Any, resolution: float) -> np.ndarray:
-    """Split a path's straight segments so no joint moves more than ``resolution`` per step.
+def densify_path(traj: Any, resolution: float, curve: str = "linear") -> np.ndarray:
+    """Sample a path's curve so no joint moves more than ``resolution`` per step.
 
-    Host-side NumPy, for the independent checker: every segment is split uniformly.
+    Host-side NumPy/SciPy, for the independent checker, and independent of the JAX code:
+    ``curve="linear"`` splits every straight segment uniformly; ``curve="spline"`` samples
+    SciPy's natural cubic spline (``scipy.interpolate.CubicSpline``, ``bc_type="natural"``)
+    through the waypoints on uniform knots s_k = k / (T − 1), the curve
+    ``chomp_jax.solve``'s fine check validates and ``time_parameterize`` times; each
+    segment is split uniformly in s, doubling the count until every measured step is at
+    most ``resolution``.
 
     Args:
       traj: (T, dof) waypoints.
       resolution: largest per-joint step.
+      curve: ``"linear"`` (default) or ``"spline"``.
 
     Returns:
       (M, dof) float64 configurations, the waypoints included, in order.
     """
     traj = np.asarray(traj, dtype=np.float64)
+    if curve not in ("linear", "spline"):
+        raise ValueError(f"curve: expected 'linear' or 'spline', got {curve!r}")
     out = [traj[:1]]
+    if curve == "spline":
+        from scipy.interpolate import CubicSpline
+
+        knots = np.linspace(0.0, 1.0, len(traj))
+        spline = CubicSpline(knots, traj, bc_type="natural")
+        for k0, k1, b in zip(knots[:-1], knots[1:], traj[1:], strict=True):
+            k = max(1, int(np.ceil(np.max(np.abs(b - out[-1][-1])) / resolution)))
+            while True:
+                pts = spline(k0 + (k1 - k0) * np.arange(1, k + 1) / k)
+                pts[-1] = b  # the waypoint itself
+                steps = np.abs(np.diff(np.concatenate([out[-1][-1:], pts]), axis=0))
+                if np.max(steps) <= resolution:
+                    break
+                k *= 2
+            out.append(pts)
+        return np.concatenate(out)
     for a, b in zip(traj[:-1], traj[1:], strict=True):
         k = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution)))
         s = (np.arange(1, k + 1) / k)[:, None]

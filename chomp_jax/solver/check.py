@@ -9,7 +9,19 @@ import jax.numpy as jnp
 
 from chomp_jax.costs import trajectory_clearance
 from chomp_jax.robots.base import limits_with_endpoints
+from chomp_jax.timing.spline import fit_spline, spline_eval
 from chomp_jax.trajectory import arclength, points_at_arclength
+
+CURVES = ("spline", "linear")
+"""Curves through the waypoints the fine check can validate (``fine_check(curve=...)``)."""
+
+SPLINE_SUBDIVISIONS = 8
+"""Polyline points per spline segment from which the spline's arclength is measured."""
+
+SPLINE_CELL_SHARE = 0.9
+"""Spline samples are planned ``SPLINE_CELL_SHARE · resolution`` apart in arclength, so the
+measured spacing (the arclength of the spline exceeds that of its polyline) stays within
+``resolution``."""
 
 
 class Check(NamedTuple):
@@ -51,10 +63,16 @@ MAX_CHECK_CHUNKS = 16
 
 
 def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
-               max_chunks: int = MAX_CHECK_CHUNKS) -> Check:
+               max_chunks: int = MAX_CHECK_CHUNKS, curve: str = "spline") -> Check:
     """Validate a trajectory at fine resolution, independently of the optimizer's cost.
 
-    The path's straight segments are sampled at the centres of ``n · check_points`` equal
+    ``curve`` is the motion between the waypoints that is validated: ``"spline"`` (default)
+    the natural C² cubic spline through them on uniform knots
+    (``chomp_jax.timing.fit_spline``), the curve ``chomp_jax.time_parameterize`` times and a
+    robot executes; ``"linear"`` the straight segments between them (a robot would stop at
+    every waypoint to follow them).
+
+    The path is sampled at the centres of ``n · check_points`` equal
     cells of max-joint arclength L, with n = ⌈L / (resolution · check_points)⌉ chunks, at
     least one and at most ``max_chunks``: a short path costs one chunk, a long one (wide
     joint ranges, a global path around obstacles) as many as ``resolution`` needs. The
@@ -69,45 +87,73 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
       resolution: largest allowed per-joint step between checked configurations.
       check_points: static number of configurations per chunk.
       max_chunks: static largest number of chunks.
+      curve: static, ``"spline"`` or ``"linear"`` (see above). For the spline, the cells
+        are planned on the arclength of a polyline of ``SPLINE_SUBDIVISIONS`` points per
+        segment (at ``SPLINE_CELL_SHARE · resolution``), every checked configuration is
+        evaluated on the spline itself, ``spacing`` is the largest measured per-joint step
+        between consecutive checked configurations, and every checked configuration must
+        lie within the joint limits (widened to the endpoints).
 
     Returns:
       ``Check`` of () arrays.
     """
+    if curve not in CURVES:
+        raise ValueError(f"curve: expected one of {CURVES}, got {curve!r}")
     dtype = traj.dtype
-    cum = arclength(traj)
+    num = traj.shape[0]
+    lo, hi = problem.robot.lower, problem.robot.upper
+    lo_e, hi_e = limits_with_endpoints(lo, hi, problem.start, problem.goal)
+    if curve == "spline":
+        spline = fit_spline(traj)
+        fine_s = jnp.linspace(0.0, 1.0, (num - 1) * SPLINE_SUBDIVISIONS + 1, dtype=dtype)
+        poly = spline_eval(spline, fine_s)
+        cum = arclength(poly)
+        share = SPLINE_CELL_SHARE
+    else:
+        cum = arclength(traj)
+        share = 1.0
     total = cum[-1]
-    needed = jnp.ceil(total / (resolution * check_points))
+    needed = jnp.ceil(total / (share * resolution * check_points))
     chunks = jnp.clip(jnp.nan_to_num(needed, nan=1.0, posinf=max_chunks), 1, max_chunks)
     chunks = chunks.astype(jnp.int32)
     cells = (chunks * check_points).astype(dtype)
     cell = jnp.arange(check_points, dtype=dtype)
 
-    def clearance_of(c):
+    def samples(c):
         s = (c.astype(dtype) * check_points + cell + 0.5) / cells * total
-        pts = jnp.concatenate([traj, points_at_arclength(traj, cum, s)], axis=0)
-        world_min, self_min = trajectory_clearance(problem, pts)
-        return jnp.minimum(world_min, self_min)  # (T + check_points,)
+        if curve == "linear":
+            return points_at_arclength(traj, cum, s)
+        return spline_eval(spline, jnp.interp(s, cum, fine_s))
 
     def body(carry):
-        c, min_d, finite, _ = carry
-        clearance = clearance_of(c)
+        c, min_d, finite, _, prev, gap, inside = carry
+        pts = samples(c)
+        world_min, self_min = trajectory_clearance(problem, jnp.concatenate([traj, pts]))
+        clearance = jnp.minimum(world_min, self_min)  # (T + check_points,)
+        steps = jnp.abs(jnp.diff(jnp.concatenate([prev[None], pts]), axis=0))
+        inside = inside & jnp.all((pts >= lo_e) & (pts <= hi_e))
         return (c + 1, jnp.minimum(min_d, jnp.min(clearance)),
-                finite & jnp.all(jnp.isfinite(clearance)), clearance[:traj.shape[0]])
+                finite & jnp.all(jnp.isfinite(clearance)), clearance[:num], pts[-1],
+                jnp.maximum(gap, jnp.max(steps)), inside)
 
     # At least one chunk runs, so the initial values never survive.
-    _, min_d, finite_d, at_waypoints = jax.lax.while_loop(
+    _, min_d, finite_d, at_waypoints, last, gap, inside = jax.lax.while_loop(
         lambda carry: carry[0] < chunks, body,
         (jnp.zeros((), jnp.int32), jnp.full((), jnp.inf, dtype), jnp.ones((), bool),
-         jnp.zeros(traj.shape[:1], dtype)))
-    # Together with the waypoints no gap between checked configurations exceeds one cell.
-    spacing = total / cells
+         jnp.zeros(traj.shape[:1], dtype), traj[0], jnp.zeros((), dtype),
+         jnp.ones((), bool)))
+    if curve == "linear":
+        # Together with the waypoints no gap between checked configurations exceeds one
+        # cell (the samples lie on the segments, in limits when the waypoints are).
+        spacing = total / cells
+        inside = jnp.ones((), bool)
+    else:
+        spacing = jnp.maximum(gap, jnp.max(jnp.abs(traj[-1] - last)))
     endpoints_free = (at_waypoints[0] >= 0.0) & (at_waypoints[-1] >= 0.0)
     # Interior waypoints within the limits, endpoints within ENDPOINT_LIMIT_TOLERANCE.
-    lo, hi = problem.robot.lower, problem.robot.upper
-    lo_e, hi_e = limits_with_endpoints(lo, hi, problem.start, problem.goal)
-    interior = jnp.arange(traj.shape[0])[:, None] % (traj.shape[0] - 1) != 0
-    in_limits = jnp.all((traj >= jnp.where(interior, lo, lo_e))
-                        & (traj <= jnp.where(interior, hi, hi_e)))
+    interior = jnp.arange(num)[:, None] % (num - 1) != 0
+    in_limits = inside & jnp.all((traj >= jnp.where(interior, lo, lo_e))
+                                 & (traj <= jnp.where(interior, hi, hi_e)))
     finite = jnp.all(jnp.isfinite(traj)) & finite_d
     endpoints_ok = jnp.all(traj[0] == problem.start) & jnp.all(traj[-1] == problem.goal)
     free = min_d >= 0.0

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import numpy as np
@@ -28,6 +28,9 @@ class Result(NamedTuple):
       seeds_success: (num_seeds,) bool, seeds verified valid (the loop fine-checks one
         candidate seed per check, so unverified seeds read False).
       global_seeded: () bool, the seeds came from the global stage (``seeding``).
+      timed: ``TimedTrajectory`` of the returned trajectory when ``solve`` was given a
+        ``timing`` spec (time, position, velocity, acceleration and jerk at the control
+        period, duration, peak ratios to the limits, a timing status), else None.
     """
 
     trajectory: jax.Array
@@ -41,6 +44,7 @@ class Result(NamedTuple):
     check_spacing: jax.Array
     seeds_success: jax.Array
     global_seeded: jax.Array
+    timed: Any = None
 
     def status_names(self) -> np.ndarray:
         """Status names with the same shape as ``status``."""

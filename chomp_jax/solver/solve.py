@@ -26,12 +26,13 @@ from chomp_jax import _xla
 from chomp_jax.collision import CollisionBackend, get_backend
 from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.metric import make_metric
-from chomp_jax.solver.check import MAX_CHECK_CHUNKS, Check, fine_check, min_clearance
+from chomp_jax.solver.check import CURVES, MAX_CHECK_CHUNKS, Check, fine_check, min_clearance
 from chomp_jax.solver.result import Result
 from chomp_jax.solver.rrt import MAX_ITERATIONS, GlobalPath, resample_path, rrt_connect
 from chomp_jax.solver.seeds import make_seeds, seeds_along
 from chomp_jax.solver.status import Status
 from chomp_jax.solver.validate import validate_inputs
+from chomp_jax.timing.spec import TimingSpec
 
 STALL_ITERATIONS = 5
 """Consecutive iterations with relative cost change below ``tol`` that make a seed converged."""
@@ -168,6 +169,8 @@ def solve(
     cost_fn: Callable | None = None,
     restarts: bool = True,
     seeding: str = "auto",
+    curve: str = "spline",
+    timing: TimingSpec | None = None,
 ) -> Result:
     """Plan one problem with several seeds in one batch; return the best valid seed.
 
@@ -207,6 +210,13 @@ def solve(
         only the straight line, via-point and smooth random seeds (``make_seeds``).
         ``"graph"``: seeds along a global path from the start, local seeds where it finds
         none.
+      curve: static; the motion between the waypoints that the fine check validates:
+        ``"spline"`` (default) the natural C² cubic spline through them, the curve
+        ``timing`` times; ``"linear"`` the straight segments
+        (``chomp_jax.solver.check.fine_check``).
+      timing: static optional ``TimingSpec``: the returned trajectory's spline is timed
+        under its limits in the same call (``Result.timed``; None: not timed). Timing
+        follows the spline, so it goes with ``curve="spline"``.
 
     Returns:
       ``Result`` of the best seed.
@@ -214,6 +224,11 @@ def solve(
     backend = get_backend(backend)
     if seeding not in SEEDING:
         raise ValueError(f"seeding must be one of {SEEDING}, got {seeding!r}")
+    if curve not in CURVES:
+        raise ValueError(f"curve must be one of {CURVES}, got {curve!r}")
+    if timing is not None and curve != "spline":
+        raise ValueError("timing follows the spline through the waypoints: it needs "
+                         "curve='spline' (the checked curve must be the timed one)")
     if cost_fn is not None and planner.needs_gradient:
         raise ValueError(f"cost_fn replaces the obstacle cost of planners that need no "
                          f"gradient (STOMP): {type(planner).__name__} needs the gradient of "
@@ -244,7 +259,8 @@ def solve(
         traj = traj.at[1:-1].set(jnp.clip(traj[1:-1], problem.robot.lower, problem.robot.upper))
         along = seeds_along(traj, problem, metric, k_along, num_seeds,
                             GLOBAL_SEED_SCALE * planner.seed_noise)
-        check = fine_check(problem, traj, check_resolution, check_points, max_check_chunks)
+        check = fine_check(problem, traj, check_resolution, check_points, max_check_chunks,
+                           curve)
         return found.found, along, traj, check._replace(valid=check.valid & found.found)
 
     global0 = jnp.asarray(False)
@@ -273,7 +289,7 @@ def solve(
                            jax.vmap(lambda t: min_clearance(problem, t))(trajs))
         cand = jnp.argmax(coarse)
         check = fine_check(problem, trajs[cand], check_resolution, check_points,
-                           max_check_chunks)
+                           max_check_chunks, curve)
         return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
                 coarse[cand])
 
@@ -387,6 +403,7 @@ def solve(
         check_spacing=check.spacing,
         seeds_success=(jnp.arange(num_seeds) == index) & check.valid,
         global_seeded=s.global_seeded,
+        timed=None if timing is None else timing.apply(traj),
     )
 
 

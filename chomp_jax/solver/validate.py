@@ -17,6 +17,7 @@ import numpy as np
 
 from chomp_jax.planners.base import Planner
 from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE
+from chomp_jax.timing.spec import TimingSpec
 
 _INT_FIELDS = ("num_iterations", "num_rollouts", "num_reuse")
 """Static planner fields that must be Python (or NumPy) integers."""
@@ -133,7 +134,8 @@ def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any
       num_seeds: an integer >= 1.
       **options: other keyword options of ``solve``; checked when present:
         ``check_every`` (integer >= 1), ``check_points`` (integer >= 1) and
-        ``check_resolution`` (positive and finite).
+        ``check_resolution`` (positive and finite), ``timing`` (a ``TimingSpec`` or
+        None, its joint count that of the problem when ``dof`` is given) and ``curve``.
     """
     if not _is_int(num_waypoints) or num_waypoints < 3:
         raise ValueError(f"num_waypoints must be an integer >= 3 (start, goal and one "
@@ -150,6 +152,14 @@ def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) \
                 or v <= 0:
             raise ValueError(f"check_resolution must be positive and finite, got {v!r}")
+    timing = options.get("timing")
+    if timing is not None:
+        if not isinstance(timing, TimingSpec):
+            raise ValueError(f"timing must be a chomp_jax.TimingSpec or None, got "
+                             f"{type(timing).__name__}")
+        if options.get("curve", "spline") != "spline":
+            raise ValueError("timing follows the spline through the waypoints: it needs "
+                             "curve='spline'")
 
 
 def validate_inputs(problem: Any, planner: Any, num_waypoints: int, num_seeds: int,
@@ -172,3 +182,7 @@ def validate_inputs(problem: Any, planner: Any, num_waypoints: int, num_seeds: i
     validate_options(num_waypoints, num_seeds, **options)
     validate_problem(problem)
     validate_planner(planner)
+    timing = options.get("timing")
+    if timing is not None and timing.dof != problem.start.shape[-1]:
+        raise ValueError(f"timing: limits for {timing.dof} joints, the problem has "
+                         f"{problem.start.shape[-1]}")

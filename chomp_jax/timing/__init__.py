@@ -4,6 +4,7 @@
 file; ``spline_points`` samples the C² spline through a planner's waypoints (the curve the
 fine check validates); ``time_parameterize`` times that curve under the limits at a control
 period (TOPP + FIR jerk filter + verified time scaling), jitted and vmappable;
+``TimingSpec`` is the static form ``solve(..., timing=...)`` takes to time its result;
 ``write_moveit_yaml`` / ``write_csv`` / ``write_npz`` export one timed trajectory.
 """
 
@@ -24,6 +25,7 @@ from chomp_jax.timing.parameterize import (
     time_parameterize,
     valid_samples,
 )
+from chomp_jax.timing.spec import TimingSpec
 from chomp_jax.timing.spline import (
     CubicSpline,
     fit_spline,
@@ -37,6 +39,7 @@ __all__ = [
     "CubicSpline",
     "JointLimits",
     "TimedTrajectory",
+    "TimingSpec",
     "fit_spline",
     "joint_limits",
     "load_limits",
