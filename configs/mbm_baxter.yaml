@@ -1,8 +1,12 @@
 # CHOMP vs STOMP on MotionBenchMaker Baxter problems (both arms, 14 joints): the same config
-# as mbm_panda.yaml but for its paths. The robot files (baxter_spherized.urdf, baxter.srdf)
+# as mbm_panda.yaml but for its paths and its timing section. The robot files (baxter_spherized.urdf, baxter.srdf)
 # are in the scene folder's parent; requests name joints the model does not move (head,
 # fingers), which are ignored.
 #   chomp-jax run configs/mbm_baxter.yaml --out runs/mbm_baxter
+# No `timing` section (unlike mbm_panda.yaml): the URDF gives the Baxter's velocity limits, but
+# there is no source for its acceleration and jerk limits, and none is guessed. To time the
+# Baxter's trajectories anyway, give them: --set timing.enabled=true
+# --set timing.acceleration=<rad/s^2> --set timing.jerk=<rad/s^3, or .inf for none>.
 # All three levels: --set problems.path=data:motionbenchmaker/baxter --set problems.limit=null
 problems:
   kind: mbm

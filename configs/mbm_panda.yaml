@@ -26,3 +26,7 @@ planners:
     obstacle_weight: 1000.0
     clearance: 0.1
     num_iterations: 200
+timing:               # every returned trajectory timed (trajectories.npz, chomp-jax export)
+  enabled: true
+  limits: limits/panda.yaml   # acceleration, jerk (Franka's datasheet); velocity: the URDF
+  dt: 0.01            # control period (s)

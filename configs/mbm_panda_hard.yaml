@@ -20,3 +20,7 @@ planners:
   - name: chomp
 solve_options:
   seeding: auto       # local seeds first; a global path (batched RRT-Connect) when they fail
+timing:               # every returned trajectory timed (trajectories.npz, chomp-jax export)
+  enabled: true
+  limits: limits/panda.yaml   # acceleration, jerk (Franka's datasheet); velocity: the URDF
+  dt: 0.01            # control period (s)

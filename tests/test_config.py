@@ -305,11 +305,15 @@ def test_kinds_backends_and_planners_come_from_their_tables():
 
 
 def test_robot_configs_differ_only_in_paths():
-    """One config serves every robot: the Panda and Baxter MBM configs differ in paths only."""
+    """One config serves every robot: the Panda and Baxter MBM configs differ in paths only,
+    and in timing: the Panda's limits file exists, the Baxter has no acceleration limits."""
 
     root = Path(__file__).resolve().parents[1] / "configs"
     a = yaml.safe_load((root / "mbm_panda.yaml").read_text())
     b = yaml.safe_load((root / "mbm_baxter.yaml").read_text())
+    timing = a.pop("timing")
+    assert timing["enabled"] and (root / timing["limits"]).is_file()
+    assert "timing" not in b
     for cfg in (a, b):
         cfg["problems"].pop("path")
         cfg.pop("out")

@@ -38,3 +38,12 @@ def test_readme_panda_snippet_loads(capsys):
     exec(compile(python_blocks()[1], str(README), "exec"), namespace)  # noqa: S102
     assert len(namespace["problems"]) == 5
     assert namespace["robot"].dof == 7
+
+
+def test_readme_config_tables_are_the_generated_schema():
+    """The README ends with `chomp-jax schema`'s tables (one heading level down)."""
+    from chomp_jax.app.config import schema_doc
+
+    text = README.read_text()
+    tail = text[text.index("#### Config keys"):]
+    assert tail.strip() == schema_doc().replace("### ", "#### ").strip()

@@ -12,6 +12,9 @@ Commands:
   * ``chomp-jax robot FOLDER [--scene DIR ...] [--out PNG] [--json]``: print what was loaded
     for a robot folder or URDF (joints, limits, spheres, self pairs checked and skipped,
     warnings; ``app.robot_info``) and write a picture of its sphere model.
+  * ``chomp-jax export RUN_DIR --format moveit|csv|npz [--out DIR]``: write every timed
+    trajectory of ``RUN_DIR/trajectories.npz`` (a run with ``timing.enabled``) as a MoveIt
+    ``RobotTrajectory`` YAML, a CSV or an npz file (``app.trajectories.export_run``).
 
 Options of ``run`` and ``sweep``: ``--overwrite`` (replace the results of an earlier run in
 ``--out``; only the files the command writes are removed), ``--resume`` (``run`` only:
@@ -32,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 from collections.abc import Sequence
 
@@ -96,6 +100,16 @@ def build_parser() -> argparse.ArgumentParser:
                         "1000, chomp_jax.robots.robot_model.SELF_SAMPLES)")
     p.add_argument("--debug", action="store_true",
                    help="show the Python traceback of an input error")
+    text = "write the timed trajectories of a run (timing.enabled) for a robot"
+    p = sub.add_parser("export", help=text, description=text)
+    p.add_argument("run_dir", metavar="RUN_DIR", help="folder of a `chomp-jax run` with timing")
+    p.add_argument("--format", required=True, choices=("moveit", "csv", "npz"),
+                   help="moveit: RobotTrajectory YAML; csv: time, q, qd, qdd per row; npz")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default RUN_DIR/export/FORMAT); one file per "
+                        "trajectory, OUT/<planner label>/<problem>.<suffix>")
+    p.add_argument("--debug", action="store_true",
+                   help="show the Python traceback of an input error")
     return parser
 
 
@@ -117,6 +131,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.command == "robot":
         return _robot(args)
+    if args.command == "export":
+        return _export(args)
     debug = args.debug
     try:
         cfg = load_config(args.config, args.overrides)
@@ -170,6 +186,24 @@ def _robot(args: argparse.Namespace) -> int:
             raise
         print(f"chomp-jax: error: {e}", file=sys.stderr)
         return EXIT_CONFIG
+
+
+def _export(args: argparse.Namespace) -> int:
+    """Run ``chomp-jax export``; a run without ``trajectories.npz`` is one line, exit 2."""
+    from chomp_jax.app.trajectories import export_run
+
+    try:
+        files = export_run(args.run_dir, args.format, args.out)
+    except INPUT_ERRORS as e:
+        if args.debug:
+            raise
+        print(f"chomp-jax: error: {e}", file=sys.stderr)
+        return EXIT_CONFIG
+    folder = args.out if args.out is not None else os.path.join(args.run_dir, "export",
+                                                                   args.format)
+    print(f"wrote {len(files)} {args.format} trajector{'y' if len(files) == 1 else 'ies'} "
+          f"under {folder}/")
+    return 0
 
 
 if __name__ == "__main__":

@@ -6,7 +6,9 @@ all or an error); ``run_command`` and ``sweep_command`` solve through ``chomp_ja
 and write the results files, the Markdown summary, metadata and plots (``report``,
 ``plots``) into a folder checked by ``app.output``. ``run_command`` streams
 ``results.jsonl`` (one append per finished compiled call), writes the summary and metadata
-on SIGINT / SIGTERM too, and resumes an interrupted run.
+on SIGINT / SIGTERM too, and resumes an interrupted run. With ``timing.enabled``
+(``timing_spec``) every solve times its trajectory, and the run writes
+``trajectories.npz`` (``app.trajectories``) and, for arms, ``timing.png``.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import sys
 import time
@@ -25,7 +28,7 @@ import numpy as np
 import yaml
 
 from chomp_jax import _xla, runtime
-from chomp_jax.app import plots, report
+from chomp_jax.app import plots, report, trajectories
 from chomp_jax.app.config import (
     Config,
     ConfigError,
@@ -37,7 +40,7 @@ from chomp_jax.app.config import (
     problem_factories,
     scene_folders,
 )
-from chomp_jax.app.inputs import load_robot_files
+from chomp_jax.app.inputs import load_robot_files, robot_files
 from chomp_jax.app.output import (
     RUN_FILES,
     SWEEP_FILES,
@@ -55,6 +58,8 @@ from chomp_jax.problems.mbm import scene_entries
 from chomp_jax.solver import STATUS_NAMES
 from chomp_jax.solver.solve import SEEDING
 from chomp_jax.solver.validate import validate_options, validate_planner, validate_problem
+from chomp_jax.timing import TimingSpec, load_limits
+from chomp_jax.timing.limits import KINDS as LIMIT_KINDS
 
 EXIT_INPUT = 2
 """Exit status of a run in which no problem could be planned (bad input everywhere)."""
@@ -72,6 +77,7 @@ class LoadedProblems:
       failures: position in ``names`` -> one-line message (file, object or field, what is
         wrong) of each problem that cannot be planned.
       joint_names: the robot's joint names.
+      urdf: the URDF the robot was loaded from (``mbm``), None for built-in problems.
     """
 
     names: tuple[str, ...]
@@ -79,6 +85,7 @@ class LoadedProblems:
     index: np.ndarray
     failures: dict[int, str]
     joint_names: tuple[str, ...]
+    urdf: str | None = None
 
 
 def load_problems(cfg: Config) -> LoadedProblems:
@@ -101,8 +108,11 @@ def load_problems(cfg: Config) -> LoadedProblems:
     """
     kind = cfg.problems.kind
     entries: list[tuple[str, Any, str | None, str]] = []  # (name, problem, error, file)
+    urdf = None
     if kind == "mbm":
-        robot = load_robot_files(cfg.robot.path or default_robot_path(cfg.problems.path))[0]
+        robot_path = cfg.robot.path or default_robot_path(cfg.problems.path)
+        robot = load_robot_files(robot_path)[0]
+        urdf = str(robot_files(robot_path)[0])
         for folder in scene_folders(cfg.problems.path):
             for e in scene_entries(folder, robot, limit=cfg.problems.limit):
                 err = None if e.error is None else str(e.error)
@@ -134,7 +144,8 @@ def load_problems(cfg: Config) -> LoadedProblems:
         valid=runtime.ProblemSet.from_problems(valid) if valid else None,
         index=np.asarray(index, dtype=np.int64),
         failures=failures,
-        joint_names=tuple(robot.joint_names))
+        joint_names=tuple(robot.joint_names),
+        urdf=urdf)
 
 
 def build_problems(cfg: Config) -> runtime.ProblemSet:
@@ -156,10 +167,84 @@ def build_problems(cfg: Config) -> runtime.ProblemSet:
     return loaded.valid
 
 
-def solve_kwargs(cfg: Config) -> dict[str, Any]:
-    """Return the static keyword options of ``solve`` from the config."""
-    return {"num_waypoints": cfg.num_waypoints, "num_seeds": cfg.num_seeds,
+def solve_kwargs(cfg: Config, timing: TimingSpec | None = None) -> dict[str, Any]:
+    """Return the static keyword options of ``solve`` from the config.
+
+    Args:
+      cfg: the validated config.
+      timing: the ``TimingSpec`` of ``timing_spec`` (None: the solves are not timed, and
+        the options hold no ``timing`` key).
+    """
+    opts = {"num_waypoints": cfg.num_waypoints, "num_seeds": cfg.num_seeds,
             "backend": cfg.backend, **cfg.solve_options}
+    if timing is not None:
+        opts["timing"] = timing
+    return opts
+
+
+def timing_spec(cfg: Config, joint_names: Sequence[str], urdf: str | None
+                ) -> TimingSpec | None:
+    """The ``TimingSpec`` of the config's ``timing`` section (None when not enabled).
+
+    Limits, later sources winning: the URDF's ``<limit velocity=...>`` (``mbm``; built-in
+    problems have no URDF), the ``timing.limits`` YAML, then the ``timing.velocity`` /
+    ``acceleration`` / ``jerk`` keys (``chomp_jax.load_limits``); a limit none gives is an
+    error unless ``timing.missing`` is ``unbounded``. Built before anything compiles.
+
+    Args:
+      cfg: the validated config.
+      joint_names: the robot's joints, in configuration order.
+      urdf: the robot's URDF, or None.
+
+    Raises:
+      ConfigError: one line naming the config key and, for a limits file, the file and its
+        key (an unknown section or joint, a wrong count, a non-positive value, a missing
+        limit), or ``solve_options.curve`` other than ``spline``.
+    """
+    t = cfg.timing
+    if not t.enabled:
+        return None
+    if cfg.solve_options.get("curve", "spline") != "spline":
+        raise ConfigError("timing follows the spline through the waypoints: it needs "
+                          f"'spline', got {cfg.solve_options['curve']!r}",
+                          key="solve_options.curve", file=cfg.source)
+    overrides = {k: getattr(t, k) for k in LIMIT_KINDS if getattr(t, k) is not None}
+    try:
+        limits = load_limits(urdf, t.limits, overrides, joint_names=tuple(joint_names),
+                             missing=t.missing)
+    except ValueError as e:
+        msg = " ".join(str(e).split())
+        where, _, rest = msg.partition(": ")
+        kind = rest.split(":", 1)[0].split(".", 1)[0]
+        if where == "overrides":
+            key, msg = f"timing.{kind}" if kind in LIMIT_KINDS else "timing", rest
+        elif t.limits is not None and where == t.limits:
+            key = "timing.limits"
+        else:
+            key = f"timing.{kind}" if kind in LIMIT_KINDS else "timing"
+        msg = msg.replace("load with missing='unbounded'", "set timing.missing: unbounded")
+        raise ConfigError(msg, key=key, file=cfg.source) from None
+    try:
+        return TimingSpec.from_limits(limits, dt=t.dt, max_duration=t.max_duration)
+    except ValueError as e:
+        msg = str(e)
+        name = msg.split(":", 1)[0]
+        key = name if name in ("timing.dt", "timing.max_duration") else "timing"
+        raise ConfigError(msg.split(": ", 1)[-1], key=key, file=cfg.source) from None
+
+
+def json_safe(x: Any) -> Any:
+    """Plain data with non-finite floats spelled as YAML does (``.inf``, ``-.inf``, ``.nan``).
+
+    ``metadata.json`` is strict JSON; a config may hold ``.inf`` (an unbounded limit).
+    """
+    if isinstance(x, float) and not math.isfinite(x):
+        return ".nan" if math.isnan(x) else (".inf" if x > 0 else "-.inf")
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    return x
 
 
 def uses_mjx(problems: runtime.ProblemSet, opts: dict[str, Any]) -> bool:
@@ -191,14 +276,17 @@ def _is_2d(problems: runtime.ProblemSet) -> bool:
     return problems.robot.name == "point2d"
 
 
-def config_hash(cfg: Config) -> str:
+def config_hash(cfg: Config, timing: TimingSpec | None = None) -> str:
     """A short hash of the resolved config without ``out`` (recorded in every result).
 
     ``--resume`` skips the results recorded with the same hash and refuses a folder holding
-    results of another config.
+    results of another config. With ``timing``, the limits it resolved are hashed too (the
+    limits file or the URDF may change while the config does not).
     """
     d = config_to_dict(cfg)
     d.pop("out", None)
+    if timing is not None:
+        d["timing_spec"] = dataclasses.asdict(timing)
     text = json.dumps(d, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -217,7 +305,8 @@ def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix: d}
 
 
-def _resume_records(cfg: Config, out_dir: str, digest: str) -> list[dict[str, Any]]:
+def _resume_records(cfg: Config, out_dir: str, digest: str, timing: bool = False
+                    ) -> list[dict[str, Any]]:
     """The results recorded in ``out_dir`` by a run of the same config (for ``--resume``).
 
     Raises:
@@ -239,6 +328,9 @@ def _resume_records(cfg: Config, out_dir: str, digest: str) -> list[dict[str, An
         keys = sorted(k for k in set(old) | set(new) if k != "out" and old.get(k) != new.get(k))
         if keys:
             detail = f" (keys that differ: {', '.join(keys[:6])}{', ...' if len(keys) > 6 else ''})"
+        elif timing:
+            detail = (" (the same keys, but the limits read from timing.limits or the robot's "
+                      "URDF differ)")
     except (OSError, yaml.YAMLError):
         pass
     raise OutputError(f"--resume: {path} holds results of another config{detail}; resume "
@@ -263,7 +355,11 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
     and ``summary.md`` and ``metadata.json`` are written, marked interrupted; ``mode
     "resume"`` then skips the problems already recorded with the same config (the final
     files are as if the run had gone in one go). A problem with bad input ends as an
-    ``invalid_input`` record naming its file, and the others are planned.
+    ``invalid_input`` record naming its file, and the others are planned. With
+    ``timing.enabled`` the records carry ``report.TIMING_KEYS``, ``trajectories.npz`` is
+    rewritten at the end of every session (``trajectories.write_trajectories``: how it stays
+    complete across ``--resume``), ``summary.md`` gets a motion-time table and arm runs a
+    ``timing.png`` of the first three trajectories of the file.
 
     Args:
       cfg: the validated config.
@@ -285,10 +381,12 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
     _validate_config(built, cfg)
     out_dir = cfg.out
     check_out_dir(out_dir, mode)
-    digest = config_hash(cfg)
-    previous = _resume_records(cfg, out_dir, digest) if mode == "resume" else []
 
     loaded = load_problems(cfg)
+    spec = timing_spec(cfg, loaded.joint_names, loaded.urdf)
+    digest = config_hash(cfg, spec)
+    previous = _resume_records(cfg, out_dir, digest, spec is not None) \
+        if mode == "resume" else []
     names = loaded.names
     n_all = len(names)
     if loaded.valid is None:
@@ -308,12 +406,26 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
         remove_files(out_dir, RUN_FILES)
     written: list[str] = []
     labels = [pc.label for pc, _ in built]
+    traj_path = os.path.join(out_dir, trajectories.FILE)
+    old_tables: dict[str, np.ndarray] = {}
+    if spec is not None and previous and os.path.isfile(traj_path):
+        try:
+            old_tables = trajectories.read_trajectories(traj_path)[0]
+        except OutputError:
+            old_tables = {}
     kept: dict[tuple[str, str], dict[str, Any]] = {}
     for rec in previous:
         key = (rec.get("label"), rec.get("problem"))
         if rec.get("status") != report.INVALID_INPUT and key[0] in labels and \
                 key[1] in position and position[key[1]] not in loaded.failures:
+            # A trajectory whose samples never reached trajectories.npz (a killed process)
+            # is solved again (deterministically), so that the file is complete.
+            if spec is not None and trajectories.exported(rec) and \
+                    trajectories.npz_key(*key) not in old_tables:
+                continue
             kept[key] = rec
+    tables = {k: old_tables[k] for k in (trajectories.npz_key(*key) for key in kept)
+              if k in old_tables}
     results_path = os.path.join(out_dir, "results.jsonl")
     report.write_jsonl(results_path, list(kept.values()))
     written.append("results.jsonl")
@@ -326,7 +438,7 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
     mesh = runtime.device_mesh()
     all_keys = runtime.problem_keys(cfg.seed, n_all)
     keys = all_keys[loaded.index]
-    opts = solve_kwargs(cfg)
+    opts = solve_kwargs(cfg, spec)
     mjx = uses_mjx(problems, opts)
     has_self = problems.robot.self_pairs.shape[0] > 0
     todo = {pc.label: [j for j, name in enumerate(problems.names) if (pc.label, name) not in kept]
@@ -341,9 +453,16 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
         wall = time.perf_counter() - t_start
         session = {"status": status, "mode": mode, "wall_time_s": wall,
                    "compile_time_s": compile_total, "results_written": len(new)}
+        timing = None if spec is None else json_safe(
+            {"dt": spec.dt, "max_duration": spec.max_duration,
+             "joint_names": list(spec.joint_names), "velocity": list(spec.velocity),
+             "acceleration": list(spec.acceleration), "jerk": list(spec.jerk),
+             "unbounded": list(spec.unbounded)})
         return report.run_metadata(
-            config_to_dict(cfg), command=argv, compile_time_s=compile_total, wall_time_s=wall,
+            json_safe(config_to_dict(cfg)), command=argv, compile_time_s=compile_total,
+            wall_time_s=wall,
             extra={"status": status, "config_file": cfg.source, "config_hash": digest,
+                   "timing_limits": timing,
                    "x64": cfg.x64, "num_problems": n_all,
                    "num_invalid_problems": len(loaded.failures), "num_devices": mesh.size,
                    "planners": timings,
@@ -392,6 +511,12 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                                    "waypoint_self_distance": (list(self_d) if has_self
                                                               else [None] * m),
                                    "config_hash": [digest] * m})
+                        if spec is not None:
+                            for rec, table in zip(recs, trajectories.timed_tables(
+                                    chunk.result.timed), strict=True):
+                                if trajectories.exported(rec):
+                                    tables[trajectories.npz_key(rec["label"],
+                                                                rec["problem"])] = table
                         new.extend(recs)
                         sink.write(recs)
 
@@ -442,6 +567,14 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                       f"with `chomp-jax run {cfg.source} --out {out_dir} --resume` (and the "
                       "same --set options).")
         report.write_jsonl(results_path, records)
+        if spec is not None:
+            ordered = {}
+            for r in records:
+                k = trajectories.npz_key(r["label"], r["problem"])
+                if trajectories.exported(r) and k in tables:
+                    ordered[k] = tables[k]
+            trajectories.write_trajectories(traj_path, ordered, spec.joint_names, spec.dt)
+            written.append(trajectories.FILE)
         with open(os.path.join(out_dir, "summary.md"), "w", encoding="utf-8") as fh:
             fh.write(report.summary_markdown(rows, title=f"chomp-jax run: {cfg.source}",
                                              notes=notes, records=records,
@@ -468,12 +601,21 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
             pngs.append(plots.plot_arm_2d(solved, worlds,
                                           runtime.arm_centers(problems, solved),
                                           os.path.join(out_dir, "arm.png")))
+        if spec is not None and not _is_2d(problems):
+            shown = [(f"{r['problem']} / {r['label']} ({r['duration_s']:.2f} s)",
+                      ordered[trajectories.npz_key(r["label"], r["problem"])])
+                     for r in records
+                     if trajectories.npz_key(r["label"], r["problem"]) in ordered][:3]
+            pngs.append(plots.plot_timing(shown, spec.joint_names, spec.velocity,
+                                          spec.acceleration,
+                                          os.path.join(out_dir, "timing.png")))
         written += [os.path.basename(p) for p in pngs]
         report.write_json(os.path.join(out_dir, "metadata.json"), meta("complete", records))
     if guard.exit_status() is not None:
         return guard.exit_status()
     print(report.format_table(rows))
-    print(f"\nwrote {out_dir}/: results.jsonl summary.md metadata.json config.yaml "
+    extra = f"{trajectories.FILE} " if spec is not None else ""
+    print(f"\nwrote {out_dir}/: results.jsonl summary.md metadata.json config.yaml {extra}"
           + " ".join(os.path.basename(p) for p in pngs))
     return 0
 
@@ -489,6 +631,8 @@ def _read_json(path: str) -> dict[str, Any]:
 
 def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
     """``chomp-jax sweep``: the grid as one compiled vmapped call; table, CSV, heatmap.
+
+    The ``timing`` section is not applied: a sweep records success, cost and iterations.
 
     Args:
       cfg: the validated config (with a non-empty ``sweep.grid``).
@@ -566,7 +710,7 @@ def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
         fh.write(dump_config(cfg))
     wall = time.perf_counter() - t_start
     meta = report.run_metadata(
-        config_to_dict(cfg), command=argv, compile_time_s=out.compile_time_s,
+        json_safe(config_to_dict(cfg)), command=argv, compile_time_s=out.compile_time_s,
         wall_time_s=wall,
         extra={"config_file": cfg.source, "x64": cfg.x64, "num_problems": len(problems),
                "num_combinations": len(combos), "combinations_per_call": size,

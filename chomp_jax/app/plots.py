@@ -6,6 +6,8 @@
   trajectory over them.
 * ``plot_clearance``: arms: the smallest signed distance (world or self) at every waypoint.
 * ``plot_heatmap``: a 2-D sweep grid: success rate and median cost per combination.
+* ``plot_timing``: arms with timing: position, velocity and acceleration against time of a
+  few timed trajectories, the velocity and acceleration limits dashed.
 """
 
 from __future__ import annotations
@@ -269,4 +271,50 @@ def plot_arm_2d(records: Sequence[Mapping[str, Any]], worlds: Mapping[str, Any],
                      fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_timing(items: Sequence[tuple[str, Any]], joint_names: Sequence[str],
+                velocity: Sequence[float], acceleration: Sequence[float], path: str) -> str:
+    """Position, velocity and acceleration against time, one row per timed trajectory.
+
+    Each joint has one colour; its velocity and acceleration limits (±) are dashed lines of
+    that colour (none where a limit is unbounded).
+
+    Args:
+      items: ``(title, table)`` pairs; a table is (L, 1 + 4·dof): time, positions,
+        velocities, accelerations, jerks (``trajectories.npz`` rows).
+      joint_names: dof joint names (the legend).
+      velocity: dof velocity limits.
+      acceleration: dof acceleration limits.
+      path: the PNG file.
+
+    Returns:
+      ``path``.
+    """
+    n = max(len(items), 1)
+    dof = len(joint_names)
+    fig, axes = plt.subplots(n, 3, figsize=(13.5, 2.9 * n), squeeze=False)
+    panels = (("position", None), ("velocity", velocity), ("acceleration", acceleration))
+    for row, (title, table) in zip(axes, items, strict=False):
+        table = np.asarray(table, dtype=np.float64)
+        t = table[:, 0]
+        for c, (ax, (name, limits)) in enumerate(zip(row, panels, strict=True)):
+            block = table[:, 1 + c * dof:1 + (c + 1) * dof]
+            for j in range(dof):
+                color = f"C{j % 10}"
+                ax.plot(t, block[:, j], color=color, lw=1.1,
+                        label=joint_names[j] if c == 0 else None)
+                if limits is not None and np.isfinite(limits[j]):
+                    for sign in (1.0, -1.0):
+                        ax.axhline(sign * limits[j], color=color, ls="--", lw=0.7, alpha=0.7)
+            ax.set_title(f"{title}: {name}", fontsize=9)
+            ax.set_xlabel("time (s)")
+            ax.grid(alpha=0.3)
+        row[0].legend(fontsize=6, ncol=2 if dof > 7 else 1)
+    for ax in axes.flat[3 * len(items):]:
+        ax.set_visible(False)
+    if not items:
+        axes[0, 0].set_visible(True)
+        axes[0, 0].text(0.5, 0.5, "no trajectory was timed ok", ha="center", va="center")
     return _save(fig, path)

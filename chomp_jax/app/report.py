@@ -23,6 +23,8 @@ from typing import Any
 import jax
 import numpy as np
 
+from chomp_jax.timing import status_name
+
 RESULT_KEYS = (
     "problem",
     "planner",
@@ -109,10 +111,12 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
 
     Returns:
       N dicts with the ``RESULT_KEYS`` first, then ``label``, ``scene``, ``seed_index``,
-      ``cost_history`` and the rest.
+      ``cost_history``, the ``TIMING_KEYS`` when ``result.timed`` is a ``TimedTrajectory``
+      (``solve(..., timing=...)``), and the rest.
 
     """
-    fields = {k: np.asarray(v) for k, v in result._asdict().items()}
+    timed = getattr(result, "timed", None)
+    fields = {k: np.asarray(v) for k, v in result._asdict().items() if k != "timed"}
     n = len(problem_names)
     records = []
     for i in range(n):
@@ -140,11 +144,32 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
         if "global_seeded" in fields:
             rec["global_seeded"] = bool(fields["global_seeded"][i])
         rec["cost_history"] = _floats(fields["cost_history"][i])
+        if timed is not None:
+            rec.update(timing_fields(timed, i))
         for k, vals in (extra or {}).items():
             v = vals[i]
             rec[k] = _floats(v) if np.ndim(v) else v
         records.append(rec)
     return records
+
+
+TIMING_KEYS = ("duration_s", "timing_status", "time_scale", "peak_velocity_ratio",
+               "peak_acceleration_ratio", "peak_jerk_ratio")
+"""Keys of a record of a timed run (``timing.enabled``): the motion time in seconds, the
+timing status (``chomp_jax.timing.STATUS_NAMES``), the uniform time stretch after the
+time-optimal stage, and per joint the peak |q̇|, |q̈|, |q⃛| over its limit (0: unbounded)."""
+
+
+def timing_fields(timed: Any, i: int) -> dict[str, Any]:
+    """The ``TIMING_KEYS`` of member ``i`` of a batched ``TimedTrajectory`` (host arrays)."""
+    return {
+        "duration_s": _float(np.asarray(timed.duration)[i]),
+        "timing_status": status_name(int(np.asarray(timed.status)[i])),
+        "time_scale": _float(np.asarray(timed.time_scale)[i]),
+        "peak_velocity_ratio": _floats(np.asarray(timed.velocity_ratio)[i]),
+        "peak_acceleration_ratio": _floats(np.asarray(timed.acceleration_ratio)[i]),
+        "peak_jerk_ratio": _floats(np.asarray(timed.jerk_ratio)[i]),
+    }
 
 
 INVALID_INPUT = "invalid_input"
@@ -288,6 +313,61 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def timing_summary(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Motion times per (planner label, scene), plus an ``all`` row per planner.
+
+    Over the records of a timed run (those with ``timing_status``): ``timed`` counts them,
+    ``timing_ok`` those timed with status ``ok``; the medians are over the successful ones
+    with status ``ok`` (the trajectories ``trajectories.npz`` holds): the motion time
+    ``duration_s`` and the peak jerk ratio (largest of ``peak_jerk_ratio`` over the joints;
+    0 where the jerk is unbounded).
+
+    Args:
+      records: ``results.jsonl`` records.
+
+    Returns:
+      Rows with ``planner``, ``scene``, ``n``, ``timed``, ``timing_ok``, ``executable``,
+      ``median_motion_time_s``, ``median_peak_jerk_ratio``; empty when no record is timed.
+    """
+    if not any("timing_status" in r for r in records):
+        return []
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for rec in records:
+        groups.setdefault((rec.get("label", rec["planner"]), rec.get("scene", "")), []).append(rec)
+    rows = []
+    for label in dict.fromkeys(k[0] for k in groups):
+        keys = [k for k in groups if k[0] == label]
+        scenes = [(k[1], groups[k]) for k in keys]
+        if len(scenes) > 1:
+            scenes.append(("all", [r for k in keys for r in groups[k]]))
+        for scene, recs in scenes:
+            timed = [r for r in recs if "timing_status" in r]
+            good = [r for r in timed if r["success"] and r["timing_status"] == "ok"]
+            jerk = [max(r["peak_jerk_ratio"]) for r in good
+                    if r.get("peak_jerk_ratio") and None not in r["peak_jerk_ratio"]]
+            rows.append({
+                "planner": label, "scene": scene, "n": len(recs), "timed": len(timed),
+                "timing_ok": sum(r["timing_status"] == "ok" for r in timed),
+                "executable": len(good),
+                "median_motion_time_s": _median([r.get("duration_s") for r in good]),
+                "median_peak_jerk_ratio": _median(jerk),
+            })
+    return rows
+
+
+TIMING_COLUMNS = (
+    ("planner", "planner", "{}"),
+    ("scene", "scene", "{}"),
+    ("n", "n", "{}"),
+    ("timed", "timed", "{}"),
+    ("timing_ok", "timing ok", "{}"),
+    ("executable", "success and timing ok", "{}"),
+    ("median_motion_time_s", "median motion time (s)", "{:.3f}"),
+    ("median_peak_jerk_ratio", "median peak jerk / limit", "{:.3f}"),
+)
+"""Columns of the motion-time table of ``summary.md`` (``timing_summary`` rows)."""
+
+
 _SUMMARY_COLUMNS = (
     ("planner", "planner", "{}"),
     ("scene", "scene", "{}"),
@@ -410,13 +490,21 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], *, title: str,
       banner: a paragraph under the title (e.g. that the run was interrupted).
 
     Returns:
-      The Markdown text.
+      The Markdown text; with timed records (``timing_summary``) a section
+      ``## Motion time`` follows the notes.
     """
     parts = [f"# {title}", ""]
     if banner:
         parts += [banner, ""]
     parts += [format_table(rows, markdown=True), ""]
     parts += [f"- {n}" for n in notes]
+    timing_rows = timing_summary(records) if records is not None else []
+    if timing_rows:
+        parts += ["", "## Motion time", "", format_table(timing_rows, TIMING_COLUMNS,
+                                                         markdown=True), "",
+                  "- Medians over the results that passed the fine check and were timed "
+                  "`ok` (the trajectories of `trajectories.npz`); peak jerk / limit is the "
+                  "largest joint's (0: jerk unbounded)."]
     if records is not None:
         counts, statuses = status_breakdown(records, status_names)
         cols = [("planner", "planner", "{}"), ("scene", "scene", "{}"), ("n", "n", "{}")]

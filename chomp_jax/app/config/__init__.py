@@ -46,6 +46,7 @@ from chomp_jax.app.config.schema import (
     ProblemsConfig,
     RobotConfig,
     SweepConfig,
+    TimingConfig,
 )
 
 __all__ = [
@@ -57,6 +58,7 @@ __all__ = [
     "ProblemsConfig",
     "RobotConfig",
     "SweepConfig",
+    "TimingConfig",
     "backends",
     "build_planner",
     "config_from_dict",

@@ -129,6 +129,8 @@ def _build(cls: type, raw: Any, prefix: str, ctx: Context) -> Any:
         minimum = f.metadata.get("minimum")
         if minimum is not None and value is not None and value < minimum:
             raise ConfigError(f"must be >= {minimum}, got {value}", key=key, file=ctx.file)
+        if f.metadata.get("positive") and value is not None and not value > 0:
+            raise ConfigError(f"must be > 0, got {value}", key=key, file=ctx.file)
         kwargs[name] = value
     return kwargs if cls is Config else cls(**kwargs)
 

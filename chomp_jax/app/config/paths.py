@@ -64,12 +64,17 @@ def default_robot_path(scene_path: str) -> str:
 
 
 def check_paths(cfg: Config, file: str | None) -> None:
-    """Check that the scene folder and robot of an ``mbm`` config exist.
+    """Check that the scene folder and robot of an ``mbm`` config, and a limits file, exist.
 
     Raises:
-      ConfigError: no scene folder given, no such folder, no scenes in it, or no robot.
+      ConfigError: no scene folder given, no such folder, no scenes in it, no robot, or
+        (with ``timing.enabled``) no file at ``timing.limits``.
 
     """
+    if cfg.timing.enabled and cfg.timing.limits is not None and \
+            not os.path.isfile(cfg.timing.limits):
+        raise ConfigError(f"no such limits file: {cfg.timing.limits}", key="timing.limits",
+                          file=file)
     if cfg.problems.kind != "mbm":
         return
     path = cfg.problems.path

@@ -1,9 +1,9 @@
 """The config schema: frozen dataclasses whose field metadata documents every key.
 
 Each field carries its meaning (``doc``) and its checks in its metadata: ``minimum`` (a lower
-bound), ``path`` (a path, resolved against the config file's folder) and ``internal`` (filled
-in by the loader, not a config key). The loader (``build``) and the Markdown renderer
-(``doc``) both walk these fields.
+bound), ``positive`` (must be > 0), ``path`` (a path, resolved against the config file's
+folder) and ``internal`` (filled in by the loader, not a config key). The loader (``build``)
+and the Markdown renderer (``doc``) both walk these fields.
 
 The allowed values of ``problems.kind``, ``backend`` and the planner names come from their one
 table each: ``chomp_jax.problems.builtin.FACTORIES`` (plus ``mbm``),
@@ -148,6 +148,53 @@ class SweepConfig:
         return None
 
 
+LimitValues = float | tuple[float, ...] | dict[str, float] | None
+"""A limit override of ``timing``: null, one number for every joint, a list in joint order or
+a mapping joint name -> number (the forms of ``chomp_jax.load_limits`` overrides)."""
+
+
+@dataclass(frozen=True)
+class TimingConfig:
+    """Time parameterization of every returned trajectory (``solve(..., timing=...)``)."""
+
+    enabled: bool = _field(
+        False,
+        "Time every returned trajectory (the C² spline through its waypoints, the curve the "
+        "fine check validates) under the joint limits: `results.jsonl` gains the motion "
+        "time and peak ratios, the run folder `trajectories.npz` (`chomp-jax export`) and, "
+        "for arms, `timing.png`. Needs `solve_options.curve: spline`.",
+    )
+    limits: str | None = _field(
+        None,
+        "YAML file of acceleration and jerk limits (and velocity overrides), schema of "
+        "`chomp_jax.load_limits` (e.g. `configs/limits/panda.yaml`). Relative to the config "
+        "file. Velocity limits come from the robot's URDF (`mbm`); built-in problems have "
+        "none, so there every limit comes from this file or the keys below.",
+        path=True,
+    )
+    dt: float = _field(0.01, "Control period in seconds (0.001 works).", positive=True)
+    max_duration: float = _field(
+        10.0,
+        "Seconds of samples kept per trajectory; a longer motion is truncated and marked "
+        "`too_long` (`timing_status`).",
+        positive=True,
+    )
+    velocity: LimitValues = _field(
+        None,
+        "Velocity limits overriding the URDF and `limits`: null, one number for every joint, "
+        "a list in joint order or a mapping joint -> value (`.inf`: unbounded).",
+    )
+    acceleration: LimitValues = _field(
+        None, "Acceleration limits overriding `limits` (same forms as `velocity`).")
+    jerk: LimitValues = _field(
+        None, "Jerk limits overriding `limits` (same forms; `.inf` turns the jerk limit off).")
+    missing: Literal["error", "unbounded"] = _field(
+        "error",
+        "A limit that no source gives: `error` (a one-line error naming the joint) or "
+        "`unbounded` (+inf, listed as unbounded; never a silent guess).",
+    )
+
+
 def default_planners() -> list[dict[str, Any]]:
     """Return the raw ``planners`` list of a config that gives none: one default CHOMP."""
     return [{"name": "chomp"}]
@@ -197,6 +244,7 @@ class Config:
         "`check_every`), checked against its signature; the resolved config lists them all.",
     )
     sweep: SweepConfig = _field(SweepConfig(), "Hyperparameter sweep (`chomp-jax sweep`).")
+    timing: TimingConfig = _field(TimingConfig(), "Time parameterization (`chomp-jax run`).")
     source: str | None = _field(None, "The config file (filled in by the loader).",
                                 internal=True)
 
