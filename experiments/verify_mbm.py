@@ -86,7 +86,8 @@ def main(argv=None) -> int:
         traj = np.asarray(rec["trajectory"], np.float64)
         ends_ok = (np.allclose(traj[0], np.asarray(prob.start), atol=1e-6)
                    and np.allclose(traj[-1], np.asarray(prob.goal), atol=1e-6))
-        check = check_trajectory_mujoco(model, prob.world, densify_path(traj, args.resolution, curve))
+        dense = densify_path(traj, args.resolution, curve)
+        check = check_trajectory_mujoco(model, prob.world, dense)
         if check["valid"] and ends_ok:
             row["confirmed"] += 1
         else:
