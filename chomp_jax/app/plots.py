@@ -311,7 +311,8 @@ def plot_timing(items: Sequence[tuple[str, Any]], joint_names: Sequence[str],
             ax.set_title(f"{title}: {name}", fontsize=9)
             ax.set_xlabel("time (s)")
             ax.grid(alpha=0.3)
-        row[0].legend(fontsize=6, ncol=2 if dof > 7 else 1)
+    if items:
+        axes[0, 0].legend(fontsize=6, ncol=2 if dof > 7 else 1)
     for ax in axes.flat[3 * len(items):]:
         ax.set_visible(False)
     if not items:
