@@ -3,8 +3,9 @@
 For every problem of the given scenes, both settings solve it with CHOMP's defaults (T = 32,
 16 seeds, as ``configs/mbm_panda.yaml``), one compiled function each, the two calls
 interleaved problem by problem so that machine load weighs on both alike. Every success of
-either is confirmed independently by MuJoCo C (``check_trajectory_mujoco``, every segment
-split to at most 0.005 rad per joint). Prints one table row per scene and setting: solved,
+either is confirmed independently by MuJoCo C (``check_trajectory_mujoco`` on the spline
+through the waypoints that solve checks, sampled at most 0.005 rad per joint apart). Prints
+one table row per scene and setting: solved,
 confirmed, median and p95 time per problem after compilation, the share of problems that ran
 the global stage, compile time, and the smoothness ∫‖q''‖² of the solved trajectories
 (finite differences on s ∈ [0, 1]).
@@ -72,7 +73,7 @@ def main() -> None:
                 traj = np.asarray(res.trajectory, np.float64)
                 ok = bool(res.success)
                 confirmed = ok and bool(check_trajectory_mujoco(
-                    robot, ps.world(i), densify_path(traj, RES))["valid"])
+                    robot, ps.world(i), densify_path(traj, RES, "spline"))["valid"])
                 rows.append({"scene": scene, "problem": name, "seeding": setting,
                              "success": ok, "confirmed": confirmed, "time_s": dt,
                              "status": int(res.status), "iterations": int(res.iterations),

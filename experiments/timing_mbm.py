@@ -1,12 +1,14 @@
 """Timed trajectories of solved MotionBenchMaker Panda problems (issue 14).
 
 Solves the Panda dev scenes with CHOMP's defaults (T = 32, 16 seeds, batch 1, as
-``configs/mbm_panda.yaml``), fits the C² spline through each solution's waypoints, checks the
-spline's dense samples with the library's fine check, times every spline under the Panda's
+``configs/mbm_panda.yaml``; solve validates the natural C² spline through the waypoints),
+confirms each solution's spline with MuJoCo C (``densify_path(..., "spline")``, 0.005 rad),
+times every spline under the Panda's
 limits (URDF velocity, ``configs/limits/panda.yaml`` acceleration and jerk) with
 ``chomp_jax.time_parameterize`` in one vmapped call at 1 ms, and checks the samples by finite
 differences at 1 kHz. toppra (PyPI) gives the time-optimal duration of the same splines under
-the velocity and acceleration limits. ``--study`` repeats the timing for other waypoint counts
+the velocity and acceleration limits, and under the issue's protocol (URDF velocity limits and
+15 rad/s² on every joint, no jerk limit). ``--study`` repeats the timing for other waypoint counts
 and smoothness weights on the first ``--study-limit`` problems of each scene.
 
     python experiments/timing_mbm.py [--scenes box bookshelf_small table_pick] [--limit N]
@@ -18,7 +20,6 @@ Timing runs in float64 (``jax.enable_x64``); solving in the default float32.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -29,17 +30,16 @@ import numpy as np
 
 import chomp_jax as cj
 from chomp_jax import runtime
+from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
 from chomp_jax.data import mbm_root
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
-from chomp_jax.timing import spline_points
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ("box", "bookshelf_small", "table_pick")
 FD_TOL = 1e-6
 DT = 1e-3
-CHECK_POINTS = 512  # spline samples handed to the fine check (segments between them are
-# checked at 0.005 rad; their chord error is far below it)
+ISSUE_ACC = 15.0  # the issue's protocol: URDF velocity limits and 15 rad/s² on every joint
 
 
 def solve_scene(robot, scene, limit, num_waypoints, weights, seed=0):
@@ -53,18 +53,11 @@ def solve_scene(robot, scene, limit, num_waypoints, weights, seed=0):
     return ps, out
 
 
-def one_problem(ps, i):
-    s = ps.stacked
-    return dataclasses.replace(s, world=jax.tree.map(lambda x: x[i], s.world),
-                               start=s.start[i], goal=s.goal[i])
-
-
-def spline_valid(ps, paths, idx):
-    """The library's fine check on the spline's dense samples, per solved path."""
-    fn = runtime.cpu_jit(lambda p, w: cj.fine_check(p, spline_points(w, CHECK_POINTS)[0],
-                                                    0.005, 1024).valid)
-    return np.array([bool(fn(one_problem(ps, i), jnp.asarray(w, jnp.float32)))
-                     for i, w in zip(idx, paths, strict=True)])
+def spline_valid(robot, ps, paths, idx):
+    """MuJoCo C confirms the spline through each solved path (sampled at 0.005 rad)."""
+    return np.array([bool(check_trajectory_mujoco(
+        robot, ps.world(i), densify_path(np.asarray(w, np.float64), 0.005, "spline"))["valid"])
+        for i, w in zip(idx, paths, strict=True)])
 
 
 def toppra_duration(waypoints, vel, acc, gridpoints=1000):
@@ -139,35 +132,45 @@ def run(robot, limits, scenes, limit, num_waypoints, weights, label, check=True)
         idx = np.flatnonzero(np.asarray(res.success))
         paths = np.asarray(res.trajectory)[idx]
         solve_s = time.perf_counter() - t0
-        valid = spline_valid(ps, paths, idx) if check else np.ones(len(idx), bool)
+        valid = spline_valid(robot, ps, paths, idx) if check else np.ones(len(idx), bool)
         vel, acc = np.asarray(limits.velocity), np.asarray(limits.acceleration)
         opt = [toppra_duration(w.astype(np.float64), vel, acc) for w in paths]
+        issue = [toppra_duration(w.astype(np.float64), vel, np.full_like(acc, ISSUE_ACC))
+                 for w in paths]
         rows = time_paths(paths, limits)
         nojerk = time_paths(paths, limits.replace(jerk=jnp.full(7, jnp.inf)))
         nj_ratio = [r["duration"] / o for r, o in zip(nojerk, opt, strict=True)]
         line = summarize(f"{label} {scene}", rows, opt, nj_ratio)
-        line.update(problems=len(ps), solved=len(idx), spline_valid=int(valid.sum()),
+        line.update(issue_protocol_median_s=float(np.median(issue)),
+                    problems=len(ps), solved=len(idx), spline_valid=int(valid.sum()),
                     median_solve_s=float(np.median(out.solve_time_s)),
                     compile_s=float(out.compile_time_s), wall_s=time.perf_counter() - t0,
                     solve_wall_s=solve_s)
         per_scene[scene] = {"line": line, "rows": rows, "opt": opt, "nojerk": nj_ratio,
-                            "paths": paths, "valid": valid}
+                            "issue": issue,
+                            "paths": paths, "valid": valid,
+                            "solve_s": np.asarray(out.solve_time_s)}
         print(json.dumps(line), flush=True)
     rows = [r for s in per_scene.values() for r in s["rows"]]
     opt = [o for s in per_scene.values() for o in s["opt"]]
     nj = [o for s in per_scene.values() for o in s["nojerk"]]
     total = summarize(f"{label} all", rows, opt, nj)
-    total.update(problems=sum(s["line"]["problems"] for s in per_scene.values()),
+    total.update(issue_protocol_median_s=float(np.median(
+                     [o for s in per_scene.values() for o in s["issue"]])),
+                 median_solve_s=float(np.median(np.concatenate(
+                     [s["solve_s"] for s in per_scene.values()]))),
+                 problems=sum(s["line"]["problems"] for s in per_scene.values()),
                  solved=len(rows),
                  spline_valid=int(sum(s["valid"].sum() for s in per_scene.values())))
     return per_scene, total
 
 
 def table(lines):
-    head = ("| run | solved | spline valid (fine check) | 1 kHz violations | median / mean motion "
-            "(s) | toppra optimum median / mean (s) | ours / toppra median [min, max] | "
-            "jerk off / toppra median [max] | median peak jerk (rad/s³) |")
-    out = [head, "|" + "---|" * 9]
+    head = ("| run | solved | spline confirmed (MuJoCo C) | 1 kHz violations | median / mean "
+            "motion (s) | toppra optimum median / mean (s) | ours / toppra median [min, max] | "
+            "jerk off / toppra median [max] | median peak jerk (rad/s³) | toppra, URDF v + "
+            "15 rad/s² (issue protocol) median (s) | median solve (s) |")
+    out = [head, "|" + "---|" * 11]
     for x in lines:
         out.append(
             f"| {x['label']} | {x['solved']} / {x['problems']} | {x['spline_valid']} | "
@@ -175,7 +178,8 @@ def table(lines):
             f"{x['toppra_median_s']:.3f} / {x['toppra_mean_s']:.3f} | "
             f"{x['ours_over_toppra_median']:.3f} [{x['ours_over_toppra_min']:.3f}, "
             f"{x['ours_over_toppra_max']:.3f}] | {x['nojerk_over_toppra_median']:.3f} "
-            f"[{x['nojerk_over_toppra_max']:.3f}] | {x['median_peak_jerk']:.0f} |")
+            f"[{x['nojerk_over_toppra_max']:.3f}] | {x['median_peak_jerk']:.0f} | "
+            f"{x['issue_protocol_median_s']:.3f} | {x['median_solve_s']:.3f} |")
     return "\n".join(out)
 
 
@@ -205,7 +209,8 @@ def main() -> None:
     if args.study:
         # derivative_weights = (velocity, acceleration[, jerk]) weights in K; default (0, 1).
         variants = [(32, None), (16, None), (64, None), (32, (1.0, 0.0)), (32, (1.0, 1.0)),
-                    (32, (0.0, 1.0, 1.0)), (32, (0.0, 0.0, 1.0))]
+                    (32, (0.0, 1.0, 1.0)), (32, (0.0, 0.0, 1.0)), (16, (0.0, 1.0, 1.0)),
+                    (24, (0.0, 1.0, 1.0))]
         study = []
         for num_t, weights in variants:
             label = f"T={num_t} w={list(weights) if weights else [0.0, 1.0]}"
