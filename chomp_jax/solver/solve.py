@@ -43,11 +43,18 @@ SEEDING = ("auto", "local", "graph")
 GLOBAL_SEED_SCALE = 0.1
 """Largest marginal deviation of the seeds around a global path, as a share of ``seed_noise``."""
 
+AUTO_FIRST_BLOCK = 3
+"""``seeding="auto"`` runs the global stage after this many blocks when no seed is free even
+at its waypoints. Local seeds often leave collision within the first few blocks (on the easy
+MotionBenchMaker Panda scenes most that are in collision after one block are free after
+three): a later first trigger restarts fewer problems that the local seeds would solve with
+smoother trajectories, for a few blocks more on the problems that need the global stage."""
+
 AUTO_LATE_BLOCK = 5
-"""``seeding="auto"`` also restarts along a new global path every this many blocks (up to
-``GLOBAL_ATTEMPTS`` runs) while no seed is valid and no global path gave valid waypoints
-(seeds free at their waypoints can still cross a thin wall between them; a global search
-can fail)."""
+"""``seeding="auto"`` also restarts along a new global path every this many blocks since the
+start or the last restart (up to ``GLOBAL_ATTEMPTS`` runs) while no seed is valid and no
+global path gave valid waypoints (seeds free at their waypoints can still cross a thin wall
+between them; a global search can fail)."""
 
 GLOBAL_RESOLUTION_FACTOR = 2
 """The global stage checks its tree edges at this multiple of ``check_resolution`` (half the
@@ -60,9 +67,9 @@ a search that failed once rarely succeeds on a later try, and each costs many bl
 
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
-``rrt.MAX_ITERATIONS``): the first one runs after a single block, when the local seeds may
-still succeed, so it must be cheap (a later run, after ``AUTO_LATE_BLOCK`` blocks, searches
-longer)."""
+``rrt.MAX_ITERATIONS``): the first one runs after ``AUTO_FIRST_BLOCK`` blocks, when the
+local seeds may still succeed, so it must be cheap (a later run, ``AUTO_LATE_BLOCK`` blocks
+later, searches longer)."""
 
 GLOBAL_POLISH_BLOCKS = 3
 """Blocks the optimizer runs after a restart along a global path before a valid candidate
@@ -197,8 +204,9 @@ def solve(
       restarts: static; seeds that converge while still in collision restart from new
         random seeds (within the same iteration budget).
       seeding: static; where the seeds come from. ``"auto"`` (default): local seeds first;
-        when after the first block no seed is free even at its waypoints, or every
-        ``AUTO_LATE_BLOCK`` blocks while none is valid, all seeds restart along a new
+        when after ``AUTO_FIRST_BLOCK`` blocks no seed is free even at its waypoints, or
+        every ``AUTO_LATE_BLOCK`` blocks (since the start or the last restart) while none is
+        valid, all seeds restart along a new
         global path (``chomp_jax.solver.rrt``; its edges checked at
         ``GLOBAL_RESOLUTION_FACTOR * check_resolution``, its waypoints' path at
         ``check_resolution``). Seeds along
@@ -338,12 +346,14 @@ def solve(
                                                       check, s.fallback_check),
                 fallback_seed=jnp.where(keep, cand, s.fallback_seed))
         if seeding == "auto":
-            # No seed free even at its waypoints after the first block, or none valid after
+            # No seed free even at its waypoints after AUTO_FIRST_BLOCK blocks, or none valid
             # every AUTO_LATE_BLOCK blocks: the seeds are in the wrong homotopy class; restart
             # every seed along a (new) global path, until one gives valid waypoints.
+            since = s.block - s.restart_block
             need = ~check.valid & ~s.fallback_check.valid & check.endpoints_free & (
-                ((s.block == 1) & (coarse < 0.0) & ~s.global_seeded)
-                | (s.block % AUTO_LATE_BLOCK == 0)) & (s.attempts < GLOBAL_ATTEMPTS)
+                ((s.block == AUTO_FIRST_BLOCK) & (coarse < 0.0) & ~s.global_seeded)
+                | ((since > 0) & (since % AUTO_LATE_BLOCK == 0))) & (
+                    s.attempts < GLOBAL_ATTEMPTS)
             s = _run_if(need, restart_globally, s)
             check = s.check
         if restarts:
