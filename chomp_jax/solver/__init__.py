@@ -1,6 +1,7 @@
 """The solve: seeds, the planner-agnostic loop, the fine check, statuses and validation."""
 
 from chomp_jax.solver.check import Check, fine_check
+from chomp_jax.solver.differentiable import DiffResult, no_autodiff, solve_differentiable
 from chomp_jax.solver.result import Result
 from chomp_jax.solver.seeds import make_seeds
 from chomp_jax.solver.solve import LoopState, jit_solve, solve
@@ -10,13 +11,16 @@ from chomp_jax.solver.validate import validate_inputs
 __all__ = [
     "STATUS_NAMES",
     "Check",
+    "DiffResult",
     "LoopState",
     "Result",
     "Status",
     "fine_check",
     "jit_solve",
     "make_seeds",
+    "no_autodiff",
     "solve",
+    "solve_differentiable",
     "status_message",
     "status_name",
     "validate_inputs",
