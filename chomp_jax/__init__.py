@@ -15,9 +15,10 @@ from chomp_jax.planners.optax_transform import covariant_preconditioner, scale_t
 from chomp_jax.planners.stomp import Stomp
 from chomp_jax.problems.problem import Problem, problem_axes, stack_problems
 from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE, Robot
-from chomp_jax.robots.frames import link_pose, link_poses
+from chomp_jax.robots.frames import link_names, link_pose, link_poses
 from chomp_jax.robots.planar import planar_arm
 from chomp_jax.robots.point import point_robot
+from chomp_jax.terms import CostTerm
 from chomp_jax.solver import (
     STATUS_NAMES,
     Check,
@@ -28,11 +29,13 @@ from chomp_jax.solver import (
     jit_solve,
     make_seeds,
     no_autodiff,
+    plan_context,
     solve,
     solve_differentiable,
     status_message,
     status_name,
     validate_inputs,
+    validate_terms,
 )
 from chomp_jax.timing import (
     JointLimits,
@@ -48,6 +51,7 @@ __all__ = [
     "STATUS_NAMES",
     "Check",
     "Chomp",
+    "CostTerm",
     "DiffResult",
     "IKResult",
     "IKStatus",
@@ -70,11 +74,13 @@ __all__ = [
     "hyper_grid",
     "ik",
     "jit_solve",
+    "link_names",
     "link_pose",
     "link_poses",
     "load_limits",
     "make_seeds",
     "no_autodiff",
+    "plan_context",
     "plan_to_pose",
     "planar_arm",
     "point_robot",
@@ -90,4 +96,5 @@ __all__ = [
     "status_name",
     "time_parameterize",
     "validate_inputs",
+    "validate_terms",
 ]

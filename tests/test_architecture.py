@@ -20,7 +20,7 @@ LAYERS: dict[float, tuple[str, ...]] = {
     2: ("chomp_jax.robots.*", "chomp_jax.trajectory", "chomp_jax.timing.*"),
     2.5: ("chomp_jax.goals.pose",),  # the PoseGoal type, on the robots' link frames
     3: ("chomp_jax.problems.*", "chomp_jax.collision.*"),
-    4: ("chomp_jax.costs",),
+    4: ("chomp_jax.costs", "chomp_jax.terms"),  # built-in costs; user cost terms as data
     4.5: ("chomp_jax.goals.ik",),  # batched IK on the costs' collision model
     5: ("chomp_jax.planners.*",),
     6: ("chomp_jax.solver.*",),

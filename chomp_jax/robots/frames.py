@@ -1,8 +1,14 @@
-"""Link frames of a MuJoCo-loaded robot as pure, jittable, differentiable functions of q.
+"""Link frames of every robot kind as pure, jittable, differentiable functions of q.
 
-``chomp_jax.robots.chain`` places the collision spheres and folds every body without a
-configuration joint away; a pose goal, a tool point or a user cost needs the frame of a
-named link instead. This module reads the same compiled ``MjModel`` (from
+Robots from ``load_robot`` (URDF/MJCF through MuJoCo), the built-in point robots
+(``point_robot``: one link ``"point"`` at (x, y, 0) or (x, y, z), world-aligned) and planar
+arms (``planar_arm``: links ``"link1"`` … ``"linkN"``, each frame at its joint with its x
+axis along the link and z the world z axis, and ``"tip"``, the end of the last link with
+that link's orientation) answer the same ``link_pose`` / ``link_poses`` / ``link_names``.
+
+For MuJoCo robots: ``chomp_jax.robots.chain`` places the collision spheres and folds every
+body without a configuration joint away; a pose goal, a tool point or a user cost needs the
+frame of a named link instead. This module reads the same compiled ``MjModel`` (from
 ``robot_model_of(robot).mj_model``) once per robot into host-side constants
 (``LinkTree``) and composes, at trace time, only the bodies on the path from the world to
 the requested link, exactly as MuJoCo's ``mj_kinematics`` does:
@@ -34,6 +40,8 @@ import numpy as np
 from chomp_jax.numerics import safe_norm
 from chomp_jax.robots.base import Robot
 from chomp_jax.robots.chain import JOINT_TYPES
+from chomp_jax.robots.planar import PlanarArmParams
+from chomp_jax.robots.point import POINT_LINK, is_point_robot
 from chomp_jax.robots.robot_model import RobotModel, robot_model_of
 
 __all__ = [
@@ -135,9 +143,63 @@ def link_tree(robot: Robot | RobotModel) -> LinkTree:
     return _tree_of(host)
 
 
+def _builtin_kind(robot: Robot | RobotModel) -> str | None:
+    """``"point"`` or ``"planar"`` for the built-in robots, None for MuJoCo robots."""
+    if isinstance(robot, RobotModel):
+        return None
+    if is_point_robot(robot):
+        return "point"
+    if isinstance(robot.params, PlanarArmParams):
+        return "planar"
+    return None
+
+
 def link_names(robot: Robot | RobotModel) -> tuple[str, ...]:
-    """Names of every link (MuJoCo body) of the robot, world excluded, in body order."""
+    """Names of every link of the robot, world excluded, in body order.
+
+    MuJoCo robots: their bodies; a point robot: ``("point",)``; a planar arm of n links:
+    ``("link1", …, "linkn", "tip")``.
+    """
+    kind = _builtin_kind(robot)
+    if kind == "point":
+        return (POINT_LINK,)
+    if kind == "planar":
+        return tuple(f"link{i + 1}" for i in range(robot.dof)) + ("tip",)
     return link_tree(robot).names[1:]
+
+
+def _link_index(robot: Robot, link: str) -> int:
+    """Index of a built-in robot's link in ``link_names``; KeyError listing the names."""
+    names = link_names(robot)
+    if link not in names:
+        raise KeyError(f"no link {link!r}; links: {list(names)}")
+    return names.index(link)
+
+
+def _builtin_poses(robot: Robot, kind: str, q: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Poses (..., L, 3), (..., L, 3, 3) of every link of a point robot or planar arm."""
+    dtype = q.dtype
+    if kind == "point":
+        pad = jnp.zeros(q.shape[:-1] + (3 - q.shape[-1],), dtype)
+        pos = jnp.concatenate([q, pad], axis=-1)[..., None, :]
+        rot = jnp.broadcast_to(jnp.eye(3, dtype=dtype), q.shape[:-1] + (1, 3, 3))
+        return pos, rot
+    params = robot.params
+    angles = jnp.cumsum(q, axis=-1)  # (..., n) absolute link angles
+    c, s = jnp.cos(angles), jnp.sin(angles)
+    steps = params.lengths.astype(dtype) * jnp.stack([c, s], axis=-1).swapaxes(-1, -2)
+    tips = params.base.astype(dtype)[..., None] + jnp.cumsum(steps, axis=-1)  # (..., 2, n)
+    roots = jnp.concatenate(
+        [jnp.broadcast_to(params.base.astype(dtype), q.shape[:-1] + (2,))[..., None],
+         tips[..., :-1]], axis=-1)
+    xy = jnp.concatenate([roots, tips[..., -1:]], axis=-1).swapaxes(-1, -2)  # (..., n+1, 2)
+    pos = jnp.concatenate([xy, jnp.zeros(xy.shape[:-1] + (1,), dtype)], axis=-1)
+    ang = jnp.concatenate([angles, angles[..., -1:]], axis=-1)  # the tip: the last link's
+    ca, sa = jnp.cos(ang), jnp.sin(ang)
+    zero, one = jnp.zeros_like(ca), jnp.ones_like(ca)
+    rot = jnp.stack([jnp.stack([ca, -sa, zero], -1), jnp.stack([sa, ca, zero], -1),
+                     jnp.stack([zero, zero, one], -1)], axis=-2)
+    return pos, rot
 
 
 def _axis_angle(axis: np.ndarray, angle: jax.Array) -> jax.Array:
@@ -185,13 +247,14 @@ def link_pose(robot: Robot | RobotModel, link: str, q: jax.Array,
               offset: jax.Array | None = None) -> tuple[jax.Array, jax.Array]:
     """World pose of one link (or of a point fixed on it) as a function of q.
 
-    Only the bodies from the world down to ``link`` are composed. Pure in ``q`` (and
-    ``offset``): jit it with ``robot`` and ``link`` closed over or static; vmap, jacfwd and
-    grad go through.
+    For MuJoCo robots only the bodies from the world down to ``link`` are composed. Pure in
+    ``q`` (and ``offset``, and a built-in robot's traced parameters): jit it with ``link``
+    static; vmap, jacfwd and grad go through.
 
     Args:
-      robot: a ``Robot`` from ``load_robot`` (or its ``RobotModel``); static.
-      link: static link (MuJoCo body) name, e.g. ``"panda_hand"``.
+      robot: a ``Robot`` from ``load_robot`` (or its ``RobotModel``), a ``point_robot`` or
+        a ``planar_arm`` (see the module docstring for their links).
+      link: static link name (``link_names``), e.g. ``"panda_hand"``, ``"tip"``.
       q: (..., dof) configurations.
       offset: optional (3,) or (..., 3) point in the link frame (a tool point); the
         returned position is ``x + R @ offset``. Default: the link origin.
@@ -202,8 +265,19 @@ def link_pose(robot: Robot | RobotModel, link: str, q: jax.Array,
 
     Raises:
       KeyError: unknown link.
-      TypeError: the robot was not loaded through MuJoCo.
+      TypeError: the robot is none of the kinds above.
     """
+    kind = _builtin_kind(robot)
+    if kind is not None:
+        i = _link_index(robot, link)
+        q = jnp.asarray(q)
+        if not jnp.issubdtype(q.dtype, jnp.floating):
+            q = q.astype(jnp.result_type(float))
+        pos, rot = _builtin_poses(robot, kind, q)
+        x, r = pos[..., i, :], rot[..., i, :, :]
+        if offset is not None:
+            x = x + jnp.einsum("...ij,...j->...i", r, jnp.asarray(offset, x.dtype))
+        return x, r
     tree = link_tree(robot)
     body = tree.index(link)
     bodies = tree.path(body)
@@ -225,14 +299,26 @@ def link_poses(robot: Robot | RobotModel, q: jax.Array) -> tuple[jax.Array, jax.
     """World poses of every body of the model (the world included, index 0).
 
     Args:
-      robot: a ``Robot`` from ``load_robot`` (or its ``RobotModel``); static.
+      robot: a ``Robot`` from ``load_robot`` (or its ``RobotModel``), a ``point_robot`` or
+        a ``planar_arm``.
       q: (..., dof) configurations.
 
     Returns:
       positions: (..., B, 3) body origins, rows in ``LinkTree.names`` order (MuJoCo's
-        ``xpos``).
+        ``xpos``); for the built-in robots the world, then ``link_names(robot)``.
       rotations: (..., B, 3, 3) body rotations (MuJoCo's ``xmat`` reshaped).
     """
+    kind = _builtin_kind(robot)
+    if kind is not None:
+        q = jnp.asarray(q)
+        if not jnp.issubdtype(q.dtype, jnp.floating):
+            q = q.astype(jnp.result_type(float))
+        pos, rot = _builtin_poses(robot, kind, q)
+        lead = q.shape[:-1]
+        world_x = jnp.zeros(lead + (1, 3), pos.dtype)
+        world_r = jnp.broadcast_to(jnp.eye(3, dtype=pos.dtype), lead + (1, 3, 3))
+        return (jnp.concatenate([world_x, pos], axis=-2),
+                jnp.concatenate([world_r, rot], axis=-3))
     tree = link_tree(robot)
     bodies = tuple(range(1, len(tree.names)))
     q = jnp.asarray(q)

@@ -8,6 +8,9 @@ import numpy as np
 
 from chomp_jax.robots.base import Robot
 
+POINT_LINK = "point"
+"""The one link of a point robot (``chomp_jax.link_pose(robot, "point", q)``)."""
+
 
 def _point_fk(params: jax.Array, q: jax.Array) -> jax.Array:
     # Embed a 2-D point in the plane z = 0 so that every world is 3-D.
@@ -47,5 +50,10 @@ def point_robot(
         fk=_point_fk,
         joint_names=names,
         name=f"point{dim}d",
-        sphere_link=("point",),
+        sphere_link=(POINT_LINK,),
     )
+
+
+def is_point_robot(robot: Robot) -> bool:
+    """Whether ``robot`` was made by ``point_robot``."""
+    return robot.fk is _point_fk

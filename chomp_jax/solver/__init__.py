@@ -4,9 +4,9 @@ from chomp_jax.solver.check import Check, fine_check
 from chomp_jax.solver.differentiable import DiffResult, no_autodiff, solve_differentiable
 from chomp_jax.solver.result import Result
 from chomp_jax.solver.seeds import make_seeds
-from chomp_jax.solver.solve import LoopState, jit_solve, solve
+from chomp_jax.solver.solve import LoopState, jit_solve, plan_context, solve
 from chomp_jax.solver.status import STATUS_NAMES, Status, status_message, status_name
-from chomp_jax.solver.validate import validate_inputs
+from chomp_jax.solver.validate import validate_inputs, validate_terms
 
 __all__ = [
     "STATUS_NAMES",
@@ -19,9 +19,11 @@ __all__ = [
     "jit_solve",
     "make_seeds",
     "no_autodiff",
+    "plan_context",
     "solve",
     "solve_differentiable",
     "status_message",
     "status_name",
     "validate_inputs",
+    "validate_terms",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import jax
@@ -9,6 +10,7 @@ import jax.numpy as jnp
 
 from chomp_jax.costs import trajectory_clearance
 from chomp_jax.robots.base import limits_with_endpoints
+from chomp_jax.terms import CostTerm, configuration_minima, constraint_mask, trajectory_constraints
 from chomp_jax.timing.spline import fit_spline, spline_eval
 from chomp_jax.trajectory import arclength, points_at_arclength
 
@@ -25,10 +27,11 @@ measured spacing (the arclength of the spline exceeds that of its polyline) stay
 
 
 class Check(NamedTuple):
-    """Outcome of ``fine_check`` for one trajectory (all () arrays).
+    """Outcome of ``fine_check`` for one trajectory (() arrays but ``constraint_min``).
 
     Attributes:
-      valid: collision-free, within limits, finite, exact endpoints, fine enough.
+      valid: collision-free, within limits, finite, exact endpoints, fine enough, every
+        constraint term satisfied.
       collision_free: no world or self distance below 0 at the checked configurations.
       in_limits: every interior waypoint within the joint limits, start and goal within
         ``ENDPOINT_LIMIT_TOLERANCE`` of them.
@@ -38,6 +41,11 @@ class Check(NamedTuple):
       endpoints_free: start and goal themselves are collision-free.
       min_distance: smallest signed distance (world or self) over the checked configurations.
       spacing: largest per-joint step between checked configurations.
+      constraints_ok: every constraint term (``chomp_jax.CostTerm``, ``kind="constraint"``)
+        is ≥ 0 at every checked configuration (per-configuration terms) or on the
+        waypoints (trajectory terms), and finite; True without constraints.
+      constraint_min: (num_terms,) smallest g of each constraint term over what it was
+        checked on; NaN for cost terms.
     """
 
     valid: jax.Array
@@ -49,13 +57,21 @@ class Check(NamedTuple):
     endpoints_free: jax.Array
     min_distance: jax.Array
     spacing: jax.Array
+    constraints_ok: jax.Array = True
+    constraint_min: jax.Array = ()
 
     @classmethod
-    def failed(cls, dtype: Any) -> Check:
-        """A check that passed nothing (the loop's value before the first check)."""
+    def failed(cls, dtype: Any, num_terms: int = 0) -> Check:
+        """A check that passed nothing (the loop's value before the first check).
+
+        Args:
+          dtype: float dtype of the distances.
+          num_terms: static number of cost terms (the length of ``constraint_min``).
+        """
         false = jnp.zeros((), bool)
         zero = jnp.zeros((), dtype)
-        return cls(false, false, false, false, false, false, false, zero, zero)
+        return cls(false, false, false, false, false, false, false, zero, zero, false,
+                   jnp.full((num_terms,), jnp.nan, dtype))
 
 
 MAX_CHECK_CHUNKS = 16
@@ -63,7 +79,8 @@ MAX_CHECK_CHUNKS = 16
 
 
 def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
-               max_chunks: int = MAX_CHECK_CHUNKS, curve: str = "spline") -> Check:
+               max_chunks: int = MAX_CHECK_CHUNKS, curve: str = "spline",
+               terms: Sequence[CostTerm] = ()) -> Check:
     """Validate a trajectory at fine resolution, independently of the optimizer's cost.
 
     ``curve`` is the motion between the waypoints that is validated: ``"spline"`` (default)
@@ -93,6 +110,9 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
         evaluated on the spline itself, ``spacing`` is the largest measured per-joint step
         between consecutive checked configurations, and every checked configuration must
         lie within the joint limits (widened to the endpoints).
+      terms: ``chomp_jax.CostTerm`` s; each constraint among them must hold (g ≥ 0) at
+        every checked configuration (the waypoints and the samples of every chunk) for a
+        per-configuration term, on the waypoints for a trajectory term. Costs are ignored.
 
     Returns:
       ``Check`` of () arrays.
@@ -125,23 +145,29 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
             return points_at_arclength(traj, cum, s)
         return spline_eval(spline, jnp.interp(s, cum, fine_s))
 
+    terms = tuple(terms)
+    per_config = any(t.is_constraint and t.scope == "configuration" for t in terms)
+
     def body(carry):
-        c, min_d, finite, _, prev, gap, inside = carry
+        c, min_d, finite, _, prev, gap, inside, g_min = carry
         pts = samples(c)
-        world_min, self_min = trajectory_clearance(problem, jnp.concatenate([traj, pts]))
+        cfgs = jnp.concatenate([traj, pts])
+        world_min, self_min = trajectory_clearance(problem, cfgs)
         clearance = jnp.minimum(world_min, self_min)  # (T + check_points,)
         steps = jnp.abs(jnp.diff(jnp.concatenate([prev[None], pts]), axis=0))
         inside = inside & jnp.all((pts >= lo_e) & (pts <= hi_e))
+        if per_config:
+            g_min = jnp.minimum(g_min, configuration_minima(terms, problem, cfgs))
         return (c + 1, jnp.minimum(min_d, jnp.min(clearance)),
                 finite & jnp.all(jnp.isfinite(clearance)), clearance[:num], pts[-1],
-                jnp.maximum(gap, jnp.max(steps)), inside)
+                jnp.maximum(gap, jnp.max(steps)), inside, g_min)
 
     # At least one chunk runs, so the initial values never survive.
-    _, min_d, finite_d, at_waypoints, last, gap, inside = jax.lax.while_loop(
+    _, min_d, finite_d, at_waypoints, last, gap, inside, g_min = jax.lax.while_loop(
         lambda carry: carry[0] < chunks, body,
         (jnp.zeros((), jnp.int32), jnp.full((), jnp.inf, dtype), jnp.ones((), bool),
          jnp.zeros(traj.shape[:1], dtype), traj[0], jnp.zeros((), dtype),
-         jnp.ones((), bool)))
+         jnp.ones((), bool), jnp.full((len(terms),), jnp.inf, dtype)))
     if curve == "linear":
         # Together with the waypoints no gap between checked configurations exceeds one
         # cell (the samples lie on the segments, in limits when the waypoints are).
@@ -158,10 +184,17 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
     endpoints_ok = jnp.all(traj[0] == problem.start) & jnp.all(traj[-1] == problem.goal)
     free = min_d >= 0.0
     fine_enough = spacing <= resolution
-    valid = free & in_limits & finite & endpoints_ok & fine_enough
+    # Constraint terms: the minimum over the checked configurations (NaN propagates, and
+    # NaN >= 0 is false, so a non-finite g fails) or on the waypoints.
+    is_con = jnp.asarray(constraint_mask(terms), bool)
+    g_min = jnp.minimum(g_min, trajectory_constraints(terms, problem, traj))
+    constraints_ok = jnp.all(jnp.where(is_con, g_min >= 0.0, True))
+    constraint_min = jnp.where(is_con, g_min, jnp.nan)
+    valid = free & in_limits & finite & endpoints_ok & fine_enough & constraints_ok
     return Check(valid=valid, collision_free=free, in_limits=in_limits, fine_enough=fine_enough,
                  finite=finite, endpoints_ok=endpoints_ok, endpoints_free=endpoints_free,
-                 min_distance=min_d, spacing=spacing)
+                 min_distance=min_d, spacing=spacing, constraints_ok=constraints_ok,
+                 constraint_min=constraint_min)
 
 
 def min_clearance(problem: Any, traj: jax.Array) -> jax.Array:

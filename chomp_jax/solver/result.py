@@ -31,6 +31,13 @@ class Result(NamedTuple):
       timed: ``TimedTrajectory`` of the returned trajectory when ``solve`` was given a
         ``timing`` spec (time, position, velocity, acceleration and jerk at the control
         period, duration, peak ratios to the limits, a timing status), else None.
+      term_values: (num_terms,) unweighted value of each user ``CostTerm`` at the returned
+        trajectory, in the order of ``solve``'s ``terms`` (``CostTerm.value``: Σ_t f(q_t)·dt
+        or J for a cost, the penalty for a constraint); the objective ``cost`` holds
+        ``Σ_i weight_i · term_values_i``. (0,) without terms.
+      constraint_min: (num_terms,) smallest g of each constraint term over the
+        configurations the fine check checked (per-configuration terms) or on the
+        waypoints (trajectory terms); ≥ 0 for all when ``success``; NaN for cost terms.
     """
 
     trajectory: jax.Array
@@ -45,6 +52,8 @@ class Result(NamedTuple):
     seeds_success: jax.Array
     global_seeded: jax.Array
     timed: Any = None
+    term_values: Any = None
+    constraint_min: Any = None
 
     def status_names(self) -> np.ndarray:
         """Status names with the same shape as ``status``."""

@@ -32,6 +32,14 @@ from chomp_jax.solver.rrt import MAX_ITERATIONS, GlobalPath, resample_path, rrt_
 from chomp_jax.solver.seeds import make_seeds, seeds_along
 from chomp_jax.solver.status import Status
 from chomp_jax.solver.validate import validate_inputs
+from chomp_jax.terms import (
+    as_terms,
+    check_differentiable,
+    check_scalar_leaves,
+    term_values,
+    waypoint_constraint_min,
+    with_terms,
+)
 from chomp_jax.timing.spec import TimingSpec
 
 STALL_ITERATIONS = 5
@@ -153,10 +161,11 @@ def _status(check: Check, nonfinite: jax.Array, done: jax.Array) -> jax.Array:
             check.valid,
             ~check.in_limits,
             check.collision_free & ~check.fine_enough,
+            check.collision_free & ~check.constraints_ok,
             done,
         ],
         [Status.NONFINITE, Status.INFEASIBLE_ENDPOINTS, Status.SUCCESS, Status.JOINT_LIMITS,
-         Status.CHECK_TOO_COARSE, Status.IN_COLLISION],
+         Status.CHECK_TOO_COARSE, Status.CONSTRAINT_VIOLATED, Status.IN_COLLISION],
         Status.MAX_ITERATIONS,
     ).astype(jnp.int32)
 
@@ -165,6 +174,7 @@ def solve(
     problem: Any,
     planner: Planner,
     key: jax.Array,
+    terms: Any = (),
     *,
     num_waypoints: int = 32,
     num_seeds: int = 4,
@@ -185,6 +195,17 @@ def solve(
       problem: ``Problem`` (robot, world, start (dof,), goal (dof,)).
       planner: a ``Planner`` (``Chomp``, ``Stomp``); float leaves may be traced.
       key: PRNG key (seeds and STOMP noise).
+      terms: user cost terms, a ``CostTerm`` or a sequence of them
+        (``chomp_jax.terms``), added to the planner's built-in state costs (or to
+        ``cost_fn``): CHOMP differentiates them, STOMP evaluates them; the fine check
+        enforces every constraint among them; ``Result.term_values`` and
+        ``Result.constraint_min`` report them. A traced pytree argument (positional, so
+        ``jax.vmap`` can leave it unbatched or map a weight, ``CostTerm.axes``); their
+        functions, kinds and scopes are static. They are an argument rather than a field
+        of the ``Problem`` so that problems stay what scene files describe (stacking and
+        padding untouched) and one tuple of terms serves a batch of problems, and rather
+        than a static option so that weights are traced: a sweep over a weight is one
+        compile.
       num_waypoints: static T ≥ 3, endpoints included.
       num_seeds: static number of seeds.
       backend: static collision backend of the planner's costs: a name in
@@ -200,7 +221,9 @@ def solve(
       check_every: static iterations per block between checks.
       cost_fn: static optional ``f(problem, traj (T, dof)) -> (T,)`` per-waypoint state cost
         replacing the obstacle, self-collision and joint-limit costs (planners that do not
-        differentiate it only, i.e. STOMP; it need not be differentiable).
+        differentiate it only, i.e. STOMP; it need not be differentiable). Kept for
+        compatibility: to add a cost to the built-in ones, for either planner, use
+        ``terms``.
       restarts: static; seeds that converge while still in collision restart from new
         random seeds (within the same iteration budget).
       seeding: static; where the seeds come from. ``"auto"`` (default): local seeds first;
@@ -237,14 +260,9 @@ def solve(
     if timing is not None and curve != "spline":
         raise ValueError("timing follows the spline through the waypoints: it needs "
                          "curve='spline' (the checked curve must be the timed one)")
-    if cost_fn is not None and planner.needs_gradient:
-        raise ValueError(f"cost_fn replaces the obstacle cost of planners that need no "
-                         f"gradient (STOMP): {type(planner).__name__} needs the gradient of "
-                         "the built-in differentiable costs")
-    state_cost = (planner.state_cost(problem, backend) if cost_fn is None
-                  else partial(cost_fn, problem))
-    metric = make_metric(num_waypoints, planner.derivative_weights, problem.start, problem.goal)
-    ctx = PlanContext(problem, metric, state_cost)
+    terms = as_terms(terms)
+    ctx = plan_context(problem, planner, num_waypoints, backend, cost_fn, terms)
+    metric = ctx.metric
     init = jax.vmap(lambda q: planner.init(ctx, q[1:-1]))
     step = jax.vmap(lambda s, k: planner.step(ctx, s, k))
 
@@ -268,12 +286,12 @@ def solve(
         along = seeds_along(traj, problem, metric, k_along, num_seeds,
                             GLOBAL_SEED_SCALE * planner.seed_noise)
         check = fine_check(problem, traj, check_resolution, check_points, max_check_chunks,
-                           curve)
+                           curve, terms)
         return found.found, along, traj, check._replace(valid=check.valid & found.found)
 
     global0 = jnp.asarray(False)
     fallback0 = seeds[0]
-    fallback_check0 = Check.failed(seeds.dtype)
+    fallback_check0 = Check.failed(seeds.dtype, len(terms))
     global_attempts0 = jnp.asarray(0, jnp.int32)
     if seeding == "graph":
         global0, along, fallback0, fallback_check0 = global_seeds(jnp.asarray(0))
@@ -293,11 +311,18 @@ def solve(
         # Fine-check only the seed with the best clearance at its waypoints: one seed's
         # check per block instead of every seed's. The loop stops right after a check, so
         # the last check describes the returned trajectory and no final check is needed.
+        # With constraint terms the ranking is the smaller of the clearance and the
+        # constraints' g at the waypoints (both ≥ 0 for a seed that can pass); the global
+        # stage's trigger looks at the clearance alone (its search ignores the terms).
         coarse = jnp.where(nonfinite, -jnp.inf,
                            jax.vmap(lambda t: min_clearance(problem, t))(trajs))
-        cand = jnp.argmax(coarse)
+        rank = coarse
+        if any(t.is_constraint for t in terms):
+            g = jax.vmap(lambda t: waypoint_constraint_min(terms, problem, t))(trajs)
+            rank = jnp.where(nonfinite, -jnp.inf, jnp.minimum(coarse, g))
+        cand = jnp.argmax(rank)
         check = fine_check(problem, trajs[cand], check_resolution, check_points,
-                           max_check_chunks, curve)
+                           max_check_chunks, curve, terms)
         return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
                 coarse[cand])
 
@@ -378,7 +403,7 @@ def solve(
 
     s = jax.lax.while_loop(keep_going, one_block, LoopState(
         block=jnp.asarray(0), states=init(seeds), done=jnp.zeros(num_seeds, bool),
-        nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype),
+        nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype, len(terms)),
         candidate=jnp.zeros((), jnp.int32), iterations=jnp.zeros(num_seeds, jnp.int32),
         history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
         stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
@@ -414,7 +439,56 @@ def solve(
         seeds_success=(jnp.arange(num_seeds) == index) & check.valid,
         global_seeded=s.global_seeded,
         timed=None if timing is None else timing.apply(traj),
+        term_values=term_values(terms, problem, traj),
+        constraint_min=check.constraint_min,
     )
+
+
+def plan_context(problem: Any, planner: Planner, num_waypoints: int,
+                 backend: str | CollisionBackend = "spheres", cost_fn: Callable | None = None,
+                 terms: Any = ()) -> PlanContext:
+    """The ``PlanContext`` a solve hands its planner: metric and state cost with the terms.
+
+    The state cost is the planner's built-in one (``Planner.state_cost``) or ``cost_fn``,
+    plus the weighted per-waypoint contributions of ``terms`` (``chomp_jax.terms``), so
+    ``planner.objective(ctx, q)`` is exactly what ``solve`` optimizes.
+
+    Args:
+      problem: ``Problem``.
+      planner: the ``Planner``.
+      num_waypoints: static T.
+      backend: static collision backend of the built-in costs.
+      cost_fn: optional replacement of the built-in state cost (see ``solve``).
+      terms: ``CostTerm`` s.
+
+    Returns:
+      ``PlanContext(problem, metric, state_cost)``.
+
+    Raises:
+      ValueError: ``cost_fn`` with a gradient-based planner, a term with a non-float output
+        for a gradient-based planner, a non-scalar weight or margin, or a term output of
+        the wrong shape (all at trace time, before XLA runs).
+    """
+    backend = get_backend(backend)
+    terms = as_terms(terms)
+    if cost_fn is not None and planner.needs_gradient:
+        raise ValueError(f"cost_fn replaces the obstacle cost of planners that need no "
+                         f"gradient (STOMP): {type(planner).__name__} needs the gradient of "
+                         "the built-in differentiable costs; add a cost with "
+                         "solve(..., terms=[chomp_jax.CostTerm(fn)]) instead")
+    check_scalar_leaves(terms)
+    dof = problem.start.shape[-1]
+    traj = jax.ShapeDtypeStruct((num_waypoints, dof), jnp.result_type(problem.start))
+    if planner.needs_gradient:
+        check_differentiable(terms, problem, traj, type(planner).__name__)
+    base = (planner.state_cost(problem, backend) if cost_fn is None
+            else partial(cost_fn, problem))
+    state_cost = with_terms(base, terms, problem)
+    if terms:
+        # Shapes of every term's output, checked now with a one-line error.
+        jax.eval_shape(state_cost, traj)
+    metric = make_metric(num_waypoints, planner.derivative_weights, problem.start, problem.goal)
+    return PlanContext(problem, metric, state_cost)
 
 
 def jit_solve(validate: bool = True, **options) -> Callable:
@@ -431,7 +505,8 @@ def jit_solve(validate: bool = True, **options) -> Callable:
       **options: static keyword options of ``solve`` (``num_waypoints``, ``num_seeds``, ...).
 
     Returns:
-      ``f(problem, planner, key) -> Result``.
+      ``f(problem, planner, key, terms=()) -> Result`` (``terms`` as in ``solve``, checked
+      by ``validate_inputs`` too: types, output shapes, non-negative weights).
     """
     # Two lazily built compilations: MJX kinematics needs the legacy XLA:CPU fusion
     # emitters, everything else runs faster without them (see chomp_jax._xla).
@@ -439,16 +514,18 @@ def jit_solve(validate: bool = True, **options) -> Callable:
     jitted_mjx = _xla.cpu_jit(partial(solve, **options), mjx=True)
     backend = get_backend(options.get("backend", "spheres")).name
 
-    def run(problem, planner, key):
+    def run(problem, planner, key, terms=()):
+        terms = as_terms(terms)
         if validate and not any(
-            isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves((problem, planner))
+            isinstance(x, jax.core.Tracer)
+            for x in jax.tree_util.tree_leaves((problem, planner, terms))
         ):
             validate_inputs(problem, planner, options.get("num_waypoints", 32),
-                            options.get("num_seeds", 4),
+                            options.get("num_seeds", 4), terms=terms,
                             **{k: v for k, v in options.items()
                                if k not in ("num_waypoints", "num_seeds")})
         fn = jitted_mjx if _xla.uses_mjx(problem, backend) else jitted
-        return fn(problem, planner, key)
+        return fn(problem, planner, key, terms)
 
     run.jitted = jitted
     run.jitted_mjx = jitted_mjx

@@ -19,6 +19,7 @@ class Status(enum.IntEnum):
     INFEASIBLE_ENDPOINTS = 4
     JOINT_LIMITS = 5
     CHECK_TOO_COARSE = 6
+    CONSTRAINT_VIOLATED = 7
 
     @property
     def message(self) -> str:
@@ -32,7 +33,8 @@ class Status(enum.IntEnum):
 
 
 _MESSAGES = {
-    Status.SUCCESS: "collision-free within joint limits at the check resolution",
+    Status.SUCCESS: "collision-free within joint limits at the check resolution (and every "
+                    "constraint term satisfied)",
     Status.MAX_ITERATIONS: "iteration budget used up while the trajectory was still in "
                            "collision",
     Status.IN_COLLISION: "optimizer converged (stalled) with the trajectory still in collision",
@@ -41,6 +43,8 @@ _MESSAGES = {
     Status.JOINT_LIMITS: "the trajectory leaves the joint limits",
     Status.CHECK_TOO_COARSE: "collision-free at the checked points, but the check was coarser "
                              "than the resolution",
+    Status.CONSTRAINT_VIOLATED: "collision-free within joint limits, but a constraint term is "
+                                "negative at a checked configuration (Result.constraint_min)",
 }
 
 STATUS_NAMES: tuple[str, ...] = tuple(s.label for s in Status)

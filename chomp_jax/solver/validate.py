@@ -1,8 +1,9 @@
 """Checks of user input before anything is traced: one clear error per bad field.
 
-``validate_inputs`` runs the three parts: ``validate_problem`` (shapes, finiteness, endpoint
-limits, obstacle sizes), ``validate_planner`` (the planner's hyperparameter ranges) and
-``validate_options`` (the static options of ``solve``). The command line calls them one by
+``validate_inputs`` runs the parts: ``validate_problem`` (shapes, finiteness, endpoint
+limits, obstacle sizes), ``validate_planner`` (the planner's hyperparameter ranges),
+``validate_options`` (the static options of ``solve``) and ``validate_terms`` (user cost
+terms: types, output shapes and dtypes, weights). The command line calls them one by
 one, so that an error names the problem file, the planner key or the option key it belongs
 to.
 """
@@ -17,6 +18,7 @@ import numpy as np
 
 from chomp_jax.planners.base import Planner
 from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE
+from chomp_jax.terms import as_terms, check_differentiable
 from chomp_jax.timing.spec import TimingSpec
 
 _INT_FIELDS = ("num_iterations", "num_rollouts", "num_reuse")
@@ -162,17 +164,89 @@ def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any
                              "curve='spline'")
 
 
+def _first_member(problem: Any) -> Any:
+    """The first problem of a stacked batch (the problem itself when unbatched)."""
+    batch = _batch_shape(problem.world)
+    if not batch:
+        return problem
+    idx = (0,) * len(batch)
+    return problem.__class__(problem.robot,
+                             jax.tree_util.tree_map(lambda x: x[idx], problem.world),
+                             problem.start[idx], problem.goal[idx])
+
+
+def _one_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0] if text else ''}"
+
+
+def validate_terms(terms: Any, problem: Any, num_waypoints: int = 32,
+                   planner: Any = None) -> None:
+    """Raise ``ValueError`` for bad user cost terms (``chomp_jax.CostTerm``), before tracing.
+
+    Checks that ``terms`` is a ``CostTerm`` or a sequence of them, that each ``fn`` runs on
+    an abstract (T, dof) input of the problem's dtype (``jax.eval_shape``, nothing is
+    compiled) and returns (T,) for a per-configuration term or () for a trajectory term,
+    a float for a planner that differentiates (CHOMP), and that weights are finite and
+    ≥ 0 and margins positive and finite (concrete values; possibly batched for a vmap).
+
+    Args:
+      terms: what ``solve`` receives as ``terms``.
+      problem: ``Problem`` with concrete arrays, possibly batched.
+      num_waypoints: T.
+      planner: the planner (its ``needs_gradient`` decides the dtype check), or None.
+    """
+    terms = as_terms(terms)
+    if not terms:
+        return
+    one = _first_member(problem)
+    dof = one.start.shape[-1]
+    dtype = jax.numpy.result_type(one.start)
+    traj = jax.ShapeDtypeStruct((num_waypoints, dof), dtype)
+    for i, t in enumerate(terms):
+        for field, positive in (("weight", False), ("margin", True)):
+            v = getattr(t, field)
+            if isinstance(v, jax.core.Tracer):
+                continue
+            try:
+                arr = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"terms[{i}] {t.label}: {field} must be a number, got "
+                                 f"{v!r}") from None
+            if t.kind == "cost" and field == "margin":
+                continue  # unused by costs
+            bad = ~np.isfinite(arr) | ((arr <= 0) if positive else (arr < 0))
+            if np.any(bad):
+                what = "positive and finite" if positive else "finite and >= 0"
+                raise ValueError(f"terms[{i}] {t.label}: {field} must be {what}, got "
+                                 f"{arr.tolist()}")
+        try:
+            jax.eval_shape(lambda x, t=t: t.raw(one, x), traj)
+        except ValueError as err:
+            if str(err).startswith("CostTerm"):
+                raise ValueError(f"terms[{i}] {str(err).removeprefix('CostTerm ')}") from None
+            raise ValueError(f"terms[{i}] {t.label}: fn failed on a trajectory of shape "
+                             f"{traj.shape}: {_one_line(err)}") from None
+        except Exception as err:  # noqa: BLE001 - the user's function: name what it raised
+            raise ValueError(f"terms[{i}] {t.label}: fn failed on a trajectory of shape "
+                             f"{traj.shape}: {_one_line(err)}") from None
+    if planner is not None and getattr(planner, "needs_gradient", False):
+        check_differentiable(terms, one, traj, type(planner).__name__)
+
+
 def validate_inputs(problem: Any, planner: Any, num_waypoints: int, num_seeds: int,
-                    **options: Any) -> None:
+                    terms: Any = (), **options: Any) -> None:
     """Raise ``ValueError`` (``TypeError`` for a non-planner) for bad input before tracing.
 
-    Runs ``validate_options``, ``validate_problem`` and ``validate_planner``.
+    Runs ``validate_options``, ``validate_problem``, ``validate_planner`` and
+    ``validate_terms``.
 
     Args:
       problem: ``Problem`` with concrete (non-traced) arrays, possibly batched.
       planner: a ``Planner`` with concrete values, possibly batched.
       num_waypoints: T.
       num_seeds: number of seeds.
+      terms: user cost terms (``solve``'s ``terms``).
       **options: other static options of ``solve`` (``check_every``, ...), checked by
         ``validate_options``.
     """
@@ -186,3 +260,4 @@ def validate_inputs(problem: Any, planner: Any, num_waypoints: int, num_seeds: i
     if timing is not None and timing.dof != problem.start.shape[-1]:
         raise ValueError(f"timing: limits for {timing.dof} joints, the problem has "
                          f"{problem.start.shape[-1]}")
+    validate_terms(terms, problem, num_waypoints, planner)
