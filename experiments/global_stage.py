@@ -2,8 +2,9 @@
 
 For every problem of the given scenes: ``chomp_jax.solver.rrt.rrt_connect`` (one jitted,
 compiled-once call per problem, after a warm-up call), its path checked by the library's
-fine check at 0.005 rad and confirmed independently by MuJoCo C
-(``check_trajectory_mujoco``, every segment split to at most 0.005 rad per joint). Prints a
+fine check at 0.005 rad (its straight segments, ``curve="linear"``) and confirmed
+independently by MuJoCo C (``check_trajectory_mujoco``, every segment split to at most
+0.005 rad per joint). Prints a
 table per scene next to the VAMP RRT-Connect figures measured on the same problems
 (``benchmarks/peer_vamp_results.json``, from ``benchmarks/peer_vamp.py``).
 
@@ -43,8 +44,9 @@ def main() -> None:
     robot = loaded[0] if isinstance(loaded, tuple) else loaded
     peer_file = ROOT / "benchmarks" / "peer_vamp_results.json"
     peer = json.loads(peer_file.read_text())["scenes"] if peer_file.exists() else {}
-    fn = runtime.cpu_jit(lambda p, k: (lambda r: (r, fine_check(p, r.path, RES, 4096)))(
-        rrt_connect(p, k, RES)))
+    # A geometric planner's path is its straight segments: checked as such.
+    fn = runtime.cpu_jit(lambda p, k: (lambda r: (
+        r, fine_check(p, r.path, RES, 4096, curve="linear")))(rrt_connect(p, k, RES)))
     rows, tables = [], []
     for scene in args.scenes:
         ps = runtime.ProblemSet.from_problems(
