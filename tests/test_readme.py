@@ -1,5 +1,18 @@
+"""Every ```python block of the README runs, and what it claims holds.
+
+Each block is executed on its own (blocks are self-contained); blocks that read the shared
+MotionBenchMaker data (``mbm_root``) skip where it is missing. Blocks with a known
+distinctive line get extra checks (``CHECKS``); a new block runs without any.
+"""
+
+import os
 import pathlib
 import re
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import SHARED_MBM
 
 README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
 
@@ -8,36 +21,97 @@ def python_blocks():
     return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
 
 
-def test_readme_example_runs_and_succeeds(capsys):
+def check_first_block(ns):
+    # The validating jit, a batch of problems, a hyperparameter grid.
+    assert bool(ns["result"].success)
+    assert ns["batch"].success.shape == (3,)
+    assert ns["sweep"].success.shape == (4,)
+    assert len(ns["combos"]) == 4
+
+
+def check_terms_2d(ns):
+    import chomp_jax as cj
+
+    result, swept, problem = ns["result"], ns["swept"], ns["problem"]
+    assert bool(result.success)
+    traj = np.asarray(result.trajectory)
+    assert np.all(traj[:, 1] <= 1e-12)  # the constraint y <= 0 at the waypoints ...
+    assert float(result.constraint_min[0]) >= 0.0  # ... and along the checked spline
+    assert np.all(np.asarray(swept.success))
+    values = np.asarray(swept.term_values[:, 1])
+    assert values[0] > values[1] > values[2]
+    # Each member of the sweep equals its own solve.
+    import dataclasses
+
+    import jax
+
+    for i, w in enumerate((0.0, 10.0, 100.0)):
+        one = ns["solve"](problem, cj.Chomp(), jax.random.key(0),
+                          (ns["terms"][0], dataclasses.replace(ns["terms"][1], weight=w)))
+        np.testing.assert_allclose(swept.trajectory[i], one.trajectory, atol=1e-9)
+
+
+def check_panda_load(ns):
+    assert len(ns["problems"]) == 5
+    assert ns["robot"].dof == 7
+
+
+def check_panda_terms(ns):
+    # The hand's pose along the returned waypoints from MuJoCo C (mj_kinematics), not from
+    # chomp_jax's frames: above the table height, nearly upright, away from the point.
+    import chomp_jax as cj
+    from chomp_jax.robots.robot_model import robot_model_of
+
+    result, robot = ns["result"], ns["robot"]
+    assert bool(result.success), cj.status_name(result.status)
+    assert float(result.constraint_min[0]) >= 0.0
+    host = robot_model_of(robot)
+    data = mujoco.MjData(host.mj_model)
+    body = host.mj_model.body("panda_hand").id
+    pos, zz = [], []
+    for q in np.asarray(result.trajectory):
+        data.qpos[:] = host.qpos(q)
+        mujoco.mj_kinematics(host.mj_model, data)
+        pos.append(data.xpos[body].copy())
+        zz.append(data.xmat[body][8])
+    pos, zz = np.asarray(pos), np.asarray(zz)
+    assert pos[:, 2].min() >= -0.3
+    assert np.linalg.norm(pos - [0.4, -0.1, 0.2], axis=-1).min() > 0.1
+    # The same solve without the terms (measured once) tilts the hand by Σ(1 + z·z)dt =
+    # 0.105 and passes through the point (0.4, -0.1, 0.2) (its 6th waypoint is within
+    # 1 cm of it): the terms halve the first and keep the hand > 10 cm from the point.
+    np.testing.assert_allclose(result.term_values[1], np.sum(1.0 + zz) / 15, rtol=1e-6)
+    assert float(result.term_values[1]) < 0.05
+    assert np.isfinite(float(result.cost))
+
+
+CHECKS = {
+    "solve = cj.jit_solve(num_waypoints=32, num_seeds=4)\nresult = solve(problem, cj.Chomp(), "
+    "jax.random.key(0))\n": check_first_block,
+    "swept = jax.vmap(solve": check_terms_2d,
+    "problems = pad_problems(load_scene_folder(": check_panda_load,
+    'cj.CostTerm(tilt, weight=': check_panda_terms,
+}
+"""Distinctive code of a block -> its checks."""
+
+
+@pytest.mark.parametrize("index", range(len(python_blocks())))
+def test_readme_python_block_runs(index, capsys):
+    code = python_blocks()[index]
+    if "mbm_root" in code and not os.path.isdir(os.path.join(SHARED_MBM, "panda")):
+        pytest.skip("MotionBenchMaker data not available")
+    namespace = {}
+    exec(compile(code, f"{README}[python block {index}]", "exec"), namespace)  # noqa: S102
+    for marker, check in CHECKS.items():
+        if marker in code:
+            check(namespace)
+
+
+def test_readme_checks_find_their_blocks():
+    """Every check of CHECKS matches exactly one block (a renamed line would skip it)."""
     blocks = python_blocks()
-    assert blocks, "README has no python example"
-    namespace = {}
-    exec(compile(blocks[0], str(README), "exec"), namespace)  # noqa: S102
-    assert bool(namespace["result"].success)
-    assert namespace["batch"].success.shape == (3,)
-    assert namespace["sweep"].success.shape == (4,)
-    assert len(namespace["combos"]) == 4
-
-
-def test_readme_panda_snippet_loads(capsys):
-    import os
-
-    from chomp_jax.data import mbm_root
-
-    try:
-        root = mbm_root()
-    except Exception:  # noqa: BLE001
-        import pytest
-
-        pytest.skip("MotionBenchMaker data not available")
-    if not os.path.isdir(root / "panda"):
-        import pytest
-
-        pytest.skip("MotionBenchMaker data not available")
-    namespace = {}
-    exec(compile(python_blocks()[1], str(README), "exec"), namespace)  # noqa: S102
-    assert len(namespace["problems"]) == 5
-    assert namespace["robot"].dof == 7
+    for marker in CHECKS:
+        assert sum(marker in b for b in blocks) == 1, marker
 
 
 def test_readme_config_tables_are_the_generated_schema():
