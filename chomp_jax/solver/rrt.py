@@ -64,21 +64,37 @@ class _Trees(NamedTuple):
     key: jax.Array
 
 
-def _free(problem: Any, q: jax.Array) -> jax.Array:
-    """(M,) configurations whose world and self distances are all >= 0."""
+MARGIN_RAMP = 0.5
+"""Max-joint distance (rad or m) from an endpoint over which ``_free``'s margin ramps up."""
+
+
+def _free(problem: Any, q: jax.Array, margin: Any = 0.0, ramp: float = MARGIN_RAMP
+          ) -> jax.Array:
+    """(M,) configurations whose self distances are >= 0 and world distances >= a margin.
+
+    The world margin required at q is ``margin`` · clip(d / ramp, 0, 1), d the max-joint
+    distance from q to the nearer endpoint: full away from the endpoints, none at them (a
+    start or goal may lie closer than ``margin`` to an obstacle).
+    """
     world_min, self_min = trajectory_clearance(problem, q)
-    return (world_min >= 0.0) & (self_min >= 0.0)
+    d = jnp.minimum(jnp.max(jnp.abs(q - problem.start), axis=-1),
+                    jnp.max(jnp.abs(q - problem.goal), axis=-1))
+    need = margin * jnp.clip(d / ramp, 0.0, 1.0)
+    return (world_min >= need) & (self_min >= 0.0)
 
 
-def segments_free(problem: Any, a: jax.Array, b: jax.Array, num_points: int) -> jax.Array:
+def segments_free(problem: Any, a: jax.Array, b: jax.Array, num_points: int,
+                  margin: Any = 0.0) -> jax.Array:
     """(B,) straight segments a → b (B, dof) free at ``num_points`` points each (end included).
 
     The points are at t = 1/num_points … 1, so with the start known free no joint moves
-    more than ``max|b − a| / num_points`` between checked configurations.
+    more than ``max|b − a| / num_points`` between checked configurations. ``margin``: the
+    world clearance ``_free`` asks for.
     """
     t = (jnp.arange(num_points, dtype=a.dtype) + 1.0) / num_points
     pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (B, M, dof)
-    return jnp.all(_free(problem, pts.reshape(-1, a.shape[-1])).reshape(pts.shape[:2]), axis=1)
+    free = _free(problem, pts.reshape(-1, a.shape[-1]), margin)
+    return jnp.all(free.reshape(pts.shape[:2]), axis=1)
 
 
 def _limits(problem: Any) -> tuple[jax.Array, jax.Array]:
@@ -107,7 +123,8 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
                 local_fraction: float = 0.3,
                 connect_span: float = 1.5, num_connect: int = 4,
                 max_iterations: int | jax.Array = MAX_ITERATIONS,
-                max_depth: int = 48, num_shortcuts: int = 32) -> GlobalPath:
+                max_depth: int = 48, num_shortcuts: int = 32,
+                margin: Any = 0.0) -> GlobalPath:
     """A collision-free path from start to goal by a batched bidirectional RRT.
 
     Args:
@@ -126,6 +143,10 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
       max_iterations: iteration budget (a Python int or a traced () integer).
       max_depth: static longest branch (nodes) traced from a tree's root.
       num_shortcuts: static shortcut attempts on the found path.
+      margin: world clearance (m) every node, edge and shortcut keeps, tapered to none at
+        the endpoints over 0.5 rad (or m) of joint motion (``_free``); 0: collision-free
+        only. A margin leaves room for the spline through the path's waypoints, which
+        rounds its corners.
 
     Returns:
       ``GlobalPath`` with ``2 * max_depth`` path points.
@@ -165,7 +186,7 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         delta = target - base
         span = jnp.max(jnp.abs(delta), axis=-1, keepdims=True)
         new = base + delta * jnp.minimum(1.0, step / jnp.maximum(span, 1e-12))
-        ok = segments_free(problem, base, new, n_ext) & (span[:, 0] > 1e-9)
+        ok = segments_free(problem, base, new, n_ext, margin) & (span[:, 0] > 1e-9)
         rank = jnp.cumsum(ok) - 1
         pos = jnp.where(ok & (count + rank < capacity), count + rank, capacity)
         tree_nodes = tree_nodes.at[pos].set(new, mode="drop")
@@ -186,7 +207,7 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         gap = jnp.max(jnp.abs(other_x - cand_x), axis=-1)
         usable = (cand_pos < capacity) & (gap <= connect_span)
         _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
-        free = segments_free(problem, cand_x[pick], other_x[pick], n_con) & usable[pick]
+        free = segments_free(problem, cand_x[pick], other_x[pick], n_con, margin) & usable[pick]
         hit = jnp.any(free)
         c_best = pick[jnp.argmax(free)]
         own, oth = cand_pos[c_best], other_near[c_best]
@@ -202,7 +223,7 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
     path = jnp.concatenate([s.nodes[0][branch0[::-1]], s.nodes[1][branch1]], axis=0)
     found = s.found & reaches
     path = jnp.where(found, shortcut(problem, path, jax.random.fold_in(key, 1), resolution,
-                                     num_shortcuts, n_con), path)
+                                     num_shortcuts, n_con, margin), path)
     return GlobalPath(found, path, s.it, s.count)
 
 
@@ -212,7 +233,7 @@ def _points(span: float, resolution: Any) -> int:
 
 
 def shortcut(problem: Any, path: jax.Array, key: jax.Array, resolution: Any,
-             num_shortcuts: int, num_points: int) -> jax.Array:
+             num_shortcuts: int, num_points: int, margin: Any = 0.0) -> jax.Array:
     """Random shortcuts of a free path (P, dof); the shape stays fixed.
 
     Each attempt picks two points i < j; when their straight segment is free (checked at
@@ -228,7 +249,7 @@ def shortcut(problem: Any, path: jax.Array, key: jax.Array, resolution: Any,
         j = jax.random.randint(kb, (), i + 2, p)
         span = jnp.max(jnp.abs(pts[j] - pts[i]))
         ok = (span <= num_points * resolution) & segments_free(
-            problem, pts[i][None], pts[j][None], num_points)[0]
+            problem, pts[i][None], pts[j][None], num_points, margin)[0]
         t = ((idx - i) / (j - i)).astype(pts.dtype)[:, None]
         inside = ok & (idx > i) & (idx < j)
         return jnp.where(inside[:, None], pts[i] + t * (pts[j] - pts[i]), pts), None
@@ -236,30 +257,16 @@ def shortcut(problem: Any, path: jax.Array, key: jax.Array, resolution: Any,
     return jax.lax.scan(attempt, path, jax.random.split(key, num_shortcuts))[0]
 
 
-def resample_path(path: jax.Array, num_waypoints: int) -> jax.Array:
-    """(T, dof) waypoints along a piecewise-linear path, its corners kept.
+def _corners(path: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """L2 segment lengths (P-1,), cumulative arclength (P,) and corner mask (P,) of a path.
 
-    Waypoints are evenly spaced by L2 arclength, except that the waypoint nearest to each
-    corner of the path (a point where its direction changes) moves onto that corner, when
-    the corner lies within half a spacing. With at most one corner per spacing the
-    waypoints' polyline is the path itself, so a path that is free at the check resolution
-    gives waypoints that are too.
-
-    Args:
-      path: (P, dof) path points (repeated points are zero-length segments).
-      num_waypoints: static T; the first and last waypoints are ``path[0]`` and ``path[-1]``.
+    A corner is an interior point whose incoming and outgoing directions differ
+    (zero-length segments skipped: the direction before a point is that of the last real
+    segment); of repeated points only the last copy counts.
     """
     d = jnp.diff(path, axis=0)
     seg = jnp.sqrt(jnp.sum(d * d, axis=-1))
     cum = jnp.concatenate([jnp.zeros((1,), seg.dtype), jnp.cumsum(seg)])
-    total = cum[-1]
-    u = jnp.linspace(0.0, 1.0, num_waypoints, dtype=path.dtype) * total
-    idx = jnp.clip(jnp.searchsorted(cum, u, side="right") - 1, 0, path.shape[0] - 2)
-    seg_len = seg[idx]
-    frac = jnp.where(seg_len > 0, (u - cum[idx]) / jnp.where(seg_len > 0, seg_len, 1.0), 0.0)
-    out = path[idx] + frac[:, None] * (path[idx + 1] - path[idx])
-    # Corners: interior points whose incoming and outgoing directions differ (zero-length
-    # segments skipped: the direction before a point is that of the last real segment).
     unit = d / jnp.maximum(seg, 1e-12)[:, None]
     real = seg > 1e-9
 
@@ -274,6 +281,30 @@ def resample_path(path: jax.Array, num_waypoints: int) -> jax.Array:
     cos = jnp.sum(before[:-1] * after[1:], axis=-1)  # at interior points 1 … P − 2
     corner = jnp.concatenate([jnp.zeros(1, bool), cos < 1.0 - 1e-6, jnp.zeros(1, bool)])
     corner = corner & jnp.concatenate([real, jnp.zeros(1, bool)])  # last copy of a point
+    return seg, cum, corner
+
+
+def resample_path(path: jax.Array, num_waypoints: int) -> jax.Array:
+    """(T, dof) waypoints along a piecewise-linear path, its corners kept.
+
+    Waypoints are evenly spaced by L2 arclength, except that the waypoint nearest to each
+    corner of the path (a point where its direction changes) moves onto that corner, when
+    the corner lies within half a spacing. With at most one corner per spacing the
+    waypoints' polyline is the path itself, so a path that is free at the check resolution
+    gives waypoints that are too (the spline through them rounds the corners: a margin in
+    ``rrt_connect`` leaves it room).
+
+    Args:
+      path: (P, dof) path points (repeated points are zero-length segments).
+      num_waypoints: static T; the first and last waypoints are ``path[0]`` and ``path[-1]``.
+    """
+    seg, cum, corner = _corners(path)
+    total = cum[-1]
+    u = jnp.linspace(0.0, 1.0, num_waypoints, dtype=path.dtype) * total
+    idx = jnp.clip(jnp.searchsorted(cum, u, side="right") - 1, 0, path.shape[0] - 2)
+    seg_len = seg[idx]
+    frac = jnp.where(seg_len > 0, (u - cum[idx]) / jnp.where(seg_len > 0, seg_len, 1.0), 0.0)
+    out = path[idx] + frac[:, None] * (path[idx + 1] - path[idx])
     gap = jnp.abs(u[:, None] - cum[None, :])  # (T, P)
     gap = jnp.where(corner[None, :], gap, jnp.inf)
     near = jnp.argmin(gap, axis=1)

@@ -69,9 +69,17 @@ GLOBAL_RESOLUTION_FACTOR = 2
 collision checks; its trees grow the same on the hard Panda scenes). Its path is then
 fine-checked at ``check_resolution``: one that fails is only a seed for the optimizer."""
 
-GLOBAL_ATTEMPTS = 2
-"""Most runs of the global stage in one solve (``seeding="auto"``): on arms with many joints
-a search that failed once rarely succeeds on a later try, and each costs many blocks."""
+GLOBAL_MARGIN = 0.005
+"""World clearance (m) the first global search keeps (``rrt_connect(margin=...)``, none at
+the endpoints): the natural spline through the path's waypoints, the curve the fine check
+validates, rounds the path's corners, and a path that grazes an obstacle leaves it no room.
+The last of the ``GLOBAL_ATTEMPTS`` searches keeps none (a passage narrower than the
+margin)."""
+
+GLOBAL_ATTEMPTS = 3
+"""Most runs of the global stage in one solve (``seeding="auto"``): two with
+``GLOBAL_MARGIN``, the last without. On arms with many joints a search that failed once
+rarely succeeds on a later try, and each costs blocks."""
 
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
@@ -271,14 +279,15 @@ def solve(
     # The global stage's key is its own, so "local" draws exactly the numbers it always did.
     k_global = jax.random.fold_in(key, 0x676C6F62)
 
-    def global_seeds(attempt: jax.Array, budget: Any = MAX_ITERATIONS
+    def global_seeds(attempt: jax.Array, budget: Any = MAX_ITERATIONS,
+                     margin: Any = GLOBAL_MARGIN
                      ) -> tuple[jax.Array, jax.Array, jax.Array, Check]:
         # Seeds along a global path; the path's own waypoints (corners kept, so free when
         # the path is) are checked and kept as the fallback result.
         k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
         found: GlobalPath = rrt_connect(problem, k_rrt,
                                         GLOBAL_RESOLUTION_FACTOR * check_resolution,
-                                        max_iterations=budget)
+                                        max_iterations=budget, margin=margin)
         # Interior waypoints into the limits (an endpoint may lie up to
         # ENDPOINT_LIMIT_TOLERANCE outside them; the check validates what is returned).
         traj = resample_path(found.path, num_waypoints)
@@ -327,8 +336,11 @@ def solve(
                 coarse[cand])
 
     def restart_globally(s: LoopState) -> LoopState:
-        budget = jnp.where(s.attempts == 0, GLOBAL_FIRST_ITERATIONS, MAX_ITERATIONS)
-        found, along, traj, check = global_seeds(s.block, budget)
+        first = s.attempts == 0
+        budget = jnp.where(first, GLOBAL_FIRST_ITERATIONS, MAX_ITERATIONS)
+        last = s.attempts == GLOBAL_ATTEMPTS - 1
+        found, along, traj, check = global_seeds(s.block, budget,
+                                                 jnp.where(last, 0.0, GLOBAL_MARGIN))
         s = s._replace(attempts=s.attempts + 1)
         fresh = s._replace(
             states=init(along), done=jnp.zeros(num_seeds, bool),
