@@ -17,14 +17,17 @@ import numpy as np
 import pytest
 from conftest import SHARED_MBM
 
-from chomp_jax import Chomp, Problem, planar_arm, point_robot
-from chomp_jax.geometry.build import make_world
-from chomp_jax.problems.builtin import spheres_world
-from chomp_jax.solver.differentiable import (
-    NOT_DIFFERENTIABLE,
+from chomp_jax import (
+    Chomp,
+    Problem,
     no_autodiff,
+    planar_arm,
+    point_robot,
     solve_differentiable,
 )
+from chomp_jax.geometry.build import make_world
+from chomp_jax.problems.builtin import spheres_world
+from chomp_jax.solver.differentiable import NOT_DIFFERENTIABLE
 from chomp_jax.trajectory import straight_line
 
 PANDA = os.path.join(SHARED_MBM, "panda")
@@ -75,7 +78,7 @@ def point_case():
     planner = Chomp(obstacle_weight=20.0, clearance=0.3)
     return Case(problem, planner, straight_line(problem.start, problem.goal, 12),
                 _theta(problem, "spheres", problem.world.spheres.radius, planner), "spheres",
-                dict(num_iterations=40, num_newton=6, check_points=256))
+                dict(num_iterations=40, num_newton=8, check_points=256))
 
 
 @cache
@@ -88,17 +91,23 @@ def arm_case():
     planner = Chomp(obstacle_weight=50.0, clearance=0.2)
     return Case(problem, planner, straight_line(problem.start, problem.goal, 10),
                 _theta(problem, "spheres", problem.world.spheres.radius, planner), "spheres",
-                dict(num_iterations=40, num_newton=6, check_points=256))
+                dict(num_iterations=40, num_newton=8, check_points=256))
 
 
 @cache
 def panda_case():
-    """The MotionBenchMaker Panda (all its self pairs) moving its hand over one box."""
+    """The MotionBenchMaker Panda (all its self pairs) moving its hand over one box.
+
+    Its self-collision cost is taken in the dense Gram form (``self_blocks=()``: the same
+    pairs, caps and values as the block form), which compiles faster under the second
+    derivatives of the implicit rule.
+    """
     if not os.path.isdir(PANDA):
         pytest.skip("MotionBenchMaker data missing")
     from chomp_jax.robots.mujoco_robot import load_robot
 
     robot, _ = load_robot(PANDA)
+    robot = dataclasses.replace(robot, self_blocks=())
     world = make_world(boxes=[dict(center=[0.3, 0.3, 0.38], half=[0.08, 0.08, 0.08])],
                        dtype=F64)
     problem = Problem(robot, world, jnp.asarray([0.0, -0.6, 0.0, -2.2, 0.0, 1.6, 0.8], F64),
@@ -106,7 +115,7 @@ def panda_case():
     planner = Chomp()
     return Case(problem, planner, straight_line(problem.start, problem.goal, 8),
                 _theta(problem, "boxes", world.boxes.half, planner), "boxes",
-                dict(num_iterations=30, num_newton=6, check_points=256))
+                dict(num_iterations=30, num_newton=8, check_points=256))
 
 
 CASES = {"point": point_case, "arm": arm_case, "panda": panda_case}
@@ -209,6 +218,34 @@ def test_forward_mode_and_modes_agree_at_convergence():
     for k in g_imp:
         np.testing.assert_allclose(np.asarray(g_unr[k]), np.asarray(g_imp[k]), rtol=1e-7,
                                    atol=1e-10 * float(jnp.max(jnp.abs(g_imp[k]))) + 1e-14)
+
+
+def test_float32_gradient_agrees_with_float64():
+    """The point case with x64 off (float32 throughout, the default tolerances): meaningful,
+    and the gradient within float32 accuracy of the float64 one."""
+    case = point_case()
+    (_, _), g64 = value_and_grad("point", "implicit")(case.theta0)
+    theta = {k: np.asarray(v, np.float32) for k, v in case.theta0.items()}
+    weights = np.random.default_rng(0).normal(size=case.init.shape).astype(np.float32)
+    with jax.enable_x64(False):
+        problem = Problem(point_robot(2, radius=0.1), spheres_world([[0.0, -0.1, 0.0]], [0.5]),
+                          jnp.asarray(theta["start"]), jnp.asarray(theta["goal"]))
+        case32 = dataclasses.replace(case, problem=problem,
+                                     init=jnp.asarray(case.init, jnp.float32))
+
+        def scalar(theta):
+            problem, planner = case32.build(theta)
+            res = solve_differentiable(problem, planner, case32.init, **case.options)
+            return jnp.sum(weights * res.trajectory), res
+
+        (_, res), g32 = jax.jit(jax.value_and_grad(scalar, has_aux=True),
+                                compiler_options=FAST_COMPILE)(theta)
+        assert res.trajectory.dtype == jnp.float32 and bool(res.meaningful)
+    for k in g64:
+        assert g32[k].dtype == jnp.float32
+        scale = float(jnp.max(jnp.abs(g64[k])))
+        np.testing.assert_allclose(np.asarray(g32[k]), np.asarray(g64[k]), rtol=2e-3,
+                                   atol=2e-3 * scale, err_msg=k)
 
 
 @cache

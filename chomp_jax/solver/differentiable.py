@@ -156,7 +156,10 @@ def _newton_step(fun: Callable[[jax.Array], jax.Array], x: jax.Array, g: jax.Arr
     from the eigendecomposition H = V diag(λ) Vᵀ: the saddle-free Newton step (Dauphin
     et al., NeurIPS 2014), a descent direction that leaves a saddle along its negative
     curvature. s is the longest of 1, 1/2, ... that does not increase f (no step if
-    none; backtracking, N&W Alg. 3.1). Under autodiff (``mode="unrolled"``) the Newton
+    none; backtracking, N&W Alg. 3.1, trying the longer steps first and stopping at the
+    first accepted one), or 1 for a Newton step whose predicted decrease ½ gᵀH⁻¹g is below
+    the rounding of f (there the comparison of f is noise, and the full step keeps the
+    convergence quadratic to the end). Under autodiff (``mode="unrolled"``) the Newton
     step is differentiated with s fixed, a saddle-free step with d fixed as well.
     """
     hs, gs = jax.lax.stop_gradient((h, g))
@@ -172,11 +175,24 @@ def _newton_step(fun: Callable[[jax.Array], jax.Array], x: jax.Array, g: jax.Arr
     d = jnp.where(jnp.all(jnp.isfinite(d)), d, 0.0)
     xs, ds = jax.lax.stop_gradient((x, d))
     f0 = fun(xs)
-    scales = 0.5 ** jnp.arange(NUM_HALVINGS, dtype=x.dtype)
-    fs = jax.vmap(lambda s: fun(xs - s * ds))(scales)
-    slack = 64 * jnp.finfo(x.dtype).eps * jnp.abs(f0)
-    ok = jnp.isfinite(fs) & (fs <= f0 + slack)
-    s = jnp.where(jnp.any(ok), scales[jnp.argmax(ok)], 0.0)
+    eps = jnp.finfo(x.dtype).eps
+    # Near a strict minimum the decrease a Newton step promises, ½ gᵀH⁻¹g, drops below the
+    # rounding of f and a comparison of f becomes noise: take the full step there.
+    unmeasurable = pd & (0.5 * jnp.vdot(gs, ds) <= 1e3 * eps * jnp.abs(f0))
+
+    def longer_rejected(c):
+        k, ok = c
+        return ~ok & (k < NUM_HALVINGS)
+
+    def try_step(c):
+        k, _ = c
+        f = fun(xs - jnp.asarray(0.5, x.dtype) ** k * ds)
+        ok = jnp.isfinite(f) & (f <= f0 + 64 * eps * jnp.abs(f0))
+        return jnp.where(ok, k, k + 1), ok
+
+    # Backtracking (no derivative flows through it: its inputs are stop_gradient'ed).
+    k, ok = jax.lax.while_loop(longer_rejected, try_step, (jnp.asarray(0), unmeasurable))
+    s = jnp.where(ok, jnp.asarray(0.5, x.dtype) ** k, 0.0)
     return x - s * d
 
 
@@ -302,11 +318,16 @@ def _implicit_solution_jvp(cfg, pd_rtol, primals, tangents):
 _implicit_solution.defjvp(_implicit_solution_jvp, symbolic_zeros=True)
 
 
-def _float_leaves(tree: Any) -> Any:
-    """Python floats as arrays (custom_jvp arguments must be arrays)."""
-    return jax.tree_util.tree_map(
-        lambda v: jnp.asarray(v) if isinstance(v, (float, int, np.floating)) and
-        not isinstance(v, bool) else v, tree)
+def _array_leaves(tree: Any, dtype: Any) -> Any:
+    """Python numbers as arrays (floats of ``dtype``): ``custom_jvp`` arguments are arrays."""
+    def leaf(v):
+        if isinstance(v, (float, np.floating)):
+            return jnp.asarray(v, dtype)
+        if isinstance(v, (bool, int, np.integer, np.bool_)):
+            return jnp.asarray(v)
+        return v
+
+    return jax.tree_util.tree_map(leaf, tree)
 
 
 def _switch_distance(problem: Any, planner: Planner, traj: jax.Array,
@@ -431,14 +452,16 @@ def solve_differentiable(
         raise ValueError("num_iterations and num_newton must be >= 0, got "
                          f"{num_iterations} and {num_newton}")
     num_waypoints = init_trajectory.shape[0]
-    dtype = jnp.result_type(problem.start, init_trajectory, float)
+    dtype = jnp.result_type(problem.start, init_trajectory)
+    if not jnp.issubdtype(dtype, jnp.inexact):
+        dtype = jnp.result_type(float)
     dflt = _tolerances(dtype)
     grad_rtol = dflt[0] if grad_rtol is None else grad_rtol
     pd_rtol = dflt[1] if pd_rtol is None else float(pd_rtol)
     switch_tol = dflt[2] if switch_tol is None else switch_tol
     key = jax.random.key(0) if key is None else key
     cfg = _Config(num_waypoints, int(num_iterations), int(num_newton), get_backend(backend))
-    theta = _float_leaves((problem, planner))
+    theta = _array_leaves((problem, planner), dtype)
     q0 = init_trajectory[1:-1].astype(dtype)
 
     if mode == "implicit":
