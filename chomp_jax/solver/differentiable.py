@@ -394,8 +394,13 @@ def solve_differentiable(
       correction, whose loop has no reverse-mode derivative) and ``num_newton`` Newton
       steps, all differentiated by autodiff (memory grows with the number of steps,
       third derivatives of the costs through the Newton steps). The derivative is that
-      of the truncated optimizer, also before convergence; ``num_newton=0`` is plain
-      unrolled CHOMP.
+      of the truncated optimizer, also before convergence, and flows to the init
+      trajectory's interior as well; ``num_newton=0`` is plain unrolled CHOMP. Once the
+      Newton steps have converged, it equals the implicit derivative.
+
+    Precision: use float64 (``jax_enable_x64``) where derivatives must be tight; in
+    float32 the Newton steps stop at float32 stationarity and the default tolerances are
+    looser.
 
     Why a dense Hessian and a direct solve: H has (T − 2)·dof rows (a few hundred at
     most for the problems this is meant for), so an O(n³) factorization costs less than
@@ -403,8 +408,9 @@ def solve_differentiable(
     ``positive_definite`` flag and for Newton steps. CG with Hessian-vector products
     would need on the order of n products for a tight solve, because the smoothness part
     of H (w_s K, condition number growing as T² for velocity and T⁴ for acceleration
-    weights) is ill-conditioned. H is banded (the speed-weighted obstacle cost couples
-    neighbouring waypoints only) but is not factored as such here.
+    weights) is ill-conditioned. H is block-banded (the speed-weighted obstacle cost of a
+    waypoint involves its two neighbours, so it couples waypoints at most two apart) but
+    is not factored as such here.
 
     When the derivative is meaningful (``DiffResult.meaningful``): the end point is a
     stationary point (``rel_grad_norm <= grad_rtol``), a strict local minimum (H positive
@@ -415,7 +421,8 @@ def solve_differentiable(
     minimum found at θ + Δθ is in the same homotopy class (passes obstacles on the same
     side), so that a finite step along the gradient stays on this branch, is the
     caller's responsibility: keep steps small, and re-plan with ``chomp_jax.solve`` when
-    ``meaningful`` turns False.
+    ``meaningful`` turns False. The flags know the built-in costs only (``clearance``,
+    joint limits).
 
     Args:
       problem: ``Problem`` (robot, world, start (dof,), goal (dof,)).
