@@ -24,6 +24,14 @@ Sections (each runs in its own subprocess, so that its peak resident memory is i
   num_waypoints=32, num_seeds=16))`` with ``Chomp(obstacle_weight=1000, clearance=0.1)`` on
   ``pad_problems(load_scene_folder(scene))``: compile time and per-problem solve time after
   compile (median, p95), success; then waypoints 24/32/48 and seeds 8/16/32 on a few problems.
+* ``terms``: the cost of user cost terms (``chomp_jax.CostTerm``): the Panda (box scene, T=32,
+  16 seeds) solved with the built-in costs, with the README's three hand terms (a height
+  constraint, a tilt cost, a point-bump cost, each through ``link_pose``) at weight 0 (the
+  same iterations and trajectory, so the ratio is the terms' own cost in every step and
+  check) and at their README weights, problem by problem interleaved; also one vmapped
+  CHOMP step (16 seeds) with and without the terms, and the same on the 2-D point robot.
+  Key number ``custom_cost_solve_ratio`` (weight-0 terms over built-in, median over the
+  problems of the per-problem time ratio; target ≤ 1.2).
 * ``memory``: only ours at the largest point-robot batch (1,024), for its peak RSS.
 * ``probes``: components of the steps at batch 1,024 (where the time goes) and a few
   alternative kernels that show measurable slack in the library's hot path.
@@ -58,7 +66,7 @@ sys.path.insert(1, ROOT)
 
 BATCHES = (1, 16, 256, 1024)
 T_POINT = 64
-SECTIONS = ("point2d", "panda", "collision", "memory", "probes", "solve")
+SECTIONS = ("point2d", "panda", "collision", "memory", "probes", "solve", "terms")
 SCENES = ("box", "bookshelf_small", "table_pick")
 LEGACY_EMITTERS = "--xla_cpu_use_fusion_emitters=false"
 """XLA:CPU's legacy fusion emitters: the library's process-wide default up to 5672dab."""
@@ -989,9 +997,135 @@ def worker_solve_variant(args):
             "rss_after_import": rss0}
 
 
+# ---------------------------------------------------------------------------------------
+# Worker: the cost of user cost terms
+
+
+def _hand_terms(jnp, cj):
+    """The README's Panda terms: hand above a height, upright, away from a point."""
+    hand = "panda_hand"
+
+    def above_table(problem, q, height):
+        x, _ = cj.link_pose(problem.robot, hand, q)
+        return x[:, 2] - height
+
+    def tilt(problem, q):
+        _, rot = cj.link_pose(problem.robot, hand, q)
+        return 1.0 + rot[:, 2, 2]
+
+    def near(problem, q, point):
+        x, _ = cj.link_pose(problem.robot, hand, q)
+        return jnp.exp(-jnp.sum((x - point) ** 2, axis=-1) / 0.05)
+
+    return (cj.CostTerm(above_table, weight=100.0, kind="constraint", name="above table",
+                        params=jnp.asarray(-0.3)),
+            cj.CostTerm(tilt, weight=300.0, name="cup upright"),
+            cj.CostTerm(near, weight=100.0, name="away from point",
+                        params=jnp.array([0.4, -0.1, 0.2])))
+
+
+def worker_terms(args):
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    import chomp_jax as cj
+    from chomp_jax.data import mbm_root
+    from chomp_jax.problems.builtin import seed_point2d
+    from chomp_jax.problems.mbm import load_scene_folder, pad_problems
+    from chomp_jax.robots.mujoco_robot import load_robot
+
+    rss0 = peak_rss_mib()
+    num = 5 if args.quick else 20
+    sync = jax.block_until_ready
+    out = {"rss_after_import": rss0, "sections": []}
+
+    def measure(label, probs, planner, terms, num_waypoints, num_seeds, rounds):
+        variants = {"builtin": (), "terms_weight0": tuple(
+            dataclasses.replace(t, weight=0.0) for t in terms), "terms": terms}
+        compiled, compile_s = {}, {}
+        solve = jax.jit(functools.partial(cj.solve, num_waypoints=num_waypoints,
+                                          num_seeds=num_seeds))
+        for name, ts in variants.items():
+            t0 = time.perf_counter()
+            compiled[name] = solve.lower(probs[0], planner, jax.random.key(0), ts).compile()
+            compile_s[name] = time.perf_counter() - t0
+            sync(compiled[name](probs[0], planner, jax.random.key(0), ts))  # warm-up
+        load0 = load()
+        recs = []
+        for i, p in enumerate(probs):
+            rec = {"problem": p.name or str(i)}
+            best = dict.fromkeys(variants, math.inf)
+            for _ in range(rounds):  # the variants interleaved; the best of the rounds
+                for name, ts in variants.items():
+                    t0 = time.perf_counter()
+                    r = sync(compiled[name](p, planner, jax.random.key(i), ts))
+                    best[name] = min(best[name], time.perf_counter() - t0)
+                    rec[name] = {"solve_s": best[name], "success": bool(r.success),
+                                 "iterations": int(r.iterations),
+                                 "trajectory": np.asarray(r.trajectory)}
+            same = np.array_equal(rec["builtin"]["trajectory"],
+                                  rec["terms_weight0"]["trajectory"])
+            for name in variants:
+                rec[name].pop("trajectory")
+            rec["weight0_same_trajectory"] = bool(same)
+            recs.append(rec)
+
+        def ratio(name):
+            return statistics.median(r[name]["solve_s"] / r["builtin"]["solve_s"] for r in recs)
+
+        # One vmapped CHOMP step over the seeds, with and without the terms.
+        metric = cj.plan_context(probs[0], planner, num_waypoints).metric
+        q0 = cj.make_seeds(probs[0], metric, jax.random.key(0), num_seeds, num_waypoints,
+                           0.5)[:, 1:-1]
+        steps = {}
+        for name, ts in (("builtin", ()), ("terms", terms)):
+            ctx = cj.plan_context(probs[0], planner, num_waypoints, terms=ts)
+            states = jax.vmap(lambda q, ctx=ctx: planner.init(ctx, q))(q0)
+            steps[name] = (jax.jit(jax.vmap(lambda st, ctx=ctx: planner.step(ctx, st, None))),
+                           states)
+        step_us = dict.fromkeys(steps, math.inf)
+        for _ in range(5):  # interleaved rounds; the smallest median of each
+            for name, (step, states) in steps.items():
+                t = time_fn(step, states, min_time=0.1, sync=sync)["median_s"] * 1e6
+                step_us[name] = min(step_us[name], t)
+        sec = {"label": label, "num_problems": len(recs), "num_waypoints": num_waypoints,
+               "num_seeds": num_seeds, "terms": [t.name for t in terms],
+               "compile_s": compile_s, "load_avg_before": load0, "load_avg_after": load(),
+               "median_solve_s": {n: statistics.median(r[n]["solve_s"] for r in recs)
+                                  for n in variants},
+               "total_solve_s": {n: sum(r[n]["solve_s"] for r in recs) for n in variants},
+               "success": {n: sum(r[n]["success"] for r in recs) for n in variants},
+               "ratio_weight0": ratio("terms_weight0"), "ratio_terms": ratio("terms"),
+               "weight0_same_trajectory": all(r["weight0_same_trajectory"] for r in recs),
+               "step_us": step_us, "step_ratio": step_us["terms"] / step_us["builtin"],
+               "problems": recs}
+        log(f"  terms {label}: solve ratio (weight 0) {sec['ratio_weight0']:.3f}, "
+            f"(weights on) {sec['ratio_terms']:.3f}, step ratio {sec['step_ratio']:.3f}, "
+            f"same trajectories {sec['weight0_same_trajectory']}; load {load()}")
+        return sec
+
+    robot, _ = load_robot(mbm_root() / "panda")
+    probs = pad_problems(load_scene_folder(mbm_root() / "panda" / "box", robot, limit=num))
+    out["sections"].append(measure("panda box", probs, cj.Chomp(), _hand_terms(jnp, cj),
+                                   32, 16, 3 if args.quick else 5))
+
+    def bump(problem, q, point):
+        return jnp.exp(-jnp.sum((q - point) ** 2, axis=-1) / 0.05)
+
+    point_terms = (cj.CostTerm(bump, weight=10.0, name="away from a point",
+                               params=jnp.array([0.4, -0.7])),)
+    out["sections"].append(measure("point2d", [seed_point2d()] * (4 if args.quick else 10),
+                                   cj.Chomp(), point_terms, 32, 4, 5))
+    out["custom_cost_solve_ratio"] = out["sections"][0]["ratio_weight0"]
+    return out
+
+
 WORKERS = {"point2d": worker_point2d, "panda": worker_panda, "collision": worker_collision,
            "memory": worker_memory, "probes": worker_probes, "solve": worker_solve,
-           "solve_variant": worker_solve_variant}
+           "solve_variant": worker_solve_variant, "terms": worker_terms}
 
 
 # ---------------------------------------------------------------------------------------
@@ -1321,6 +1455,27 @@ def tables(res: dict) -> str:
             out.append(f"| {k} | `{v['xla_flags']}` | {v['scene']} × {v['num_problems']} "
                        f"| {v['num_success']} | {_fmt(v['compile_s'])} "
                        f"| {_fmt(v['median_solve_s'], 3)} | {_fmt(v['mean_solve_s'], 3)} |")
+    sec = res.get("terms")
+    if sec and sec.get("sections"):
+        out.append("\n### User cost terms (`CostTerm`): CHOMP solve and step with and without "
+                   f"them, load {_load_str(sec.get('load_avg'))}\n")
+        out.append("| problems | T × seeds | terms | compile s: built-in / terms | median solve s: "
+                   "built-in / weight 0 / weights on | solve ratio, weight 0 (same "
+                   "trajectory) | solve ratio, weights on | successes: built-in / weights on "
+                   "| step µs: built-in / terms (ratio) |")
+        out.append("|---|---|---|---|---|---|---|---|---|")
+        for t in sec["sections"]:
+            m, c = t["median_solve_s"], t["compile_s"]
+            out.append(
+                f"| {t['label']} × {t['num_problems']} | {t['num_waypoints']} × "
+                f"{t['num_seeds']} | {', '.join(t['terms'])} | {_fmt(c['builtin'])} / "
+                f"{_fmt(c['terms_weight0'])} | {_fmt(m['builtin'], 3)} / "
+                f"{_fmt(m['terms_weight0'], 3)} / {_fmt(m['terms'], 3)} "
+                f"| **{_fmt(t['ratio_weight0'], 2)}×** "
+                f"({'yes' if t['weight0_same_trajectory'] else 'no'}) "
+                f"| {_fmt(t['ratio_terms'], 2)}× | {t['success']['builtin']} / "
+                f"{t['success']['terms']} | {_fmt(t['step_us']['builtin'])} / "
+                f"{_fmt(t['step_us']['terms'])} ({_fmt(t['step_ratio'], 2)}×) |")
     mem = res.get("memory_peaks")
     if mem:
         out.append("\n### Peak resident memory (each in its own process)\n")
@@ -1329,7 +1484,7 @@ def tables(res: dict) -> str:
         for k, v in mem.items():
             out.append(f"| {k} | {_fmt(v.get('peak_mib'))} | {_fmt(v.get('after_import_mib'))} |")
     keys = [k for k in res if k.endswith(("_speedup", "_speedup_min"))
-            or k.startswith("panda_median")]
+            or k.startswith("panda_median") or k == "custom_cost_solve_ratio"]
     if keys:
         out.append("\nKey numbers: " + ", ".join(f"`{k}` = {_fmt(res[k], 2)}" for k in keys))
     return "\n".join(out)
@@ -1400,6 +1555,10 @@ def main() -> None:
             variants["legacy_emitters"] = legacy_env
         res["solve_xla_variants"] = {k: run_worker("solve_variant", args.quick, env=e)
                                      for k, e in variants.items()}
+    if "terms" in sections:
+        res["terms"] = run_worker("terms", args.quick)
+        if "custom_cost_solve_ratio" in res["terms"]:
+            res["custom_cost_solve_ratio"] = res["terms"]["custom_cost_solve_ratio"]
     res["load_avg_end"] = load()
     res["total_wall_s"] = time.perf_counter() - t_start
 

@@ -18,7 +18,8 @@ of steps and restarts stalled ones; planners never decide success.
 
 ``PlanContext`` carries what a step needs besides its state: the problem, the factored
 smoothness metric and the per-waypoint state cost (obstacle, self-collision and joint-limit
-terms by default, or a user's cost function).
+terms by default, or a user's cost function, plus the user's ``CostTerm`` s, which
+``chomp_jax.solver.plan_context`` adds; a planner needs no code of its own for them).
 """
 
 from __future__ import annotations
