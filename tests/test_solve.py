@@ -507,3 +507,16 @@ def test_endpoint_inside_obstacle_is_infeasible(planner, which):
     assert int(res.iterations) <= 10 < planner.num_iterations
     assert not bool(res.global_seeded)
     assert "collision" in status_message(res.status)
+
+
+def test_grad_of_solve_points_to_the_differentiable_solve():
+    problem = seed_point2d()
+
+    def f(w):
+        return solve(problem, Chomp(obstacle_weight=w), jax.random.PRNGKey(0), num_waypoints=8,
+                     num_seeds=1, seeding="local").trajectory.sum()
+
+    with pytest.raises(TypeError, match="solve_differentiable"):
+        jax.grad(f)(100.0)
+    with pytest.raises(TypeError, match="solve_differentiable"):
+        jax.jvp(f, (100.0,), (1.0,))

@@ -7,8 +7,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from chomp_jax.linalg import cho_solve_banded, cholesky_banded
-from chomp_jax.smoothness import smoothness_metric
+from chomp_jax.linalg import cho_solve_banded
+from chomp_jax.smoothness import difference_matrix, smoothness_metric
 
 
 class Metric(NamedTuple):
@@ -33,11 +33,42 @@ class Metric(NamedTuple):
 
 
 def make_metric(num_waypoints: int, weights, start, goal) -> Metric:
-    """Build and factor the smoothness metric (see ``smoothness.smoothness_metric``)."""
-    k_ab, b, c = smoothness_metric(num_waypoints, jnp.asarray(weights), start, goal)
-    chol = cholesky_banded(k_ab)
+    """Build and factor the smoothness metric (see ``smoothness.smoothness_metric``).
+
+    The banded Cholesky factor L of K (K = L Lᵀ, lower banded storage as
+    ``linalg.cholesky_banded`` returns it) is computed from K's square root instead of K:
+    K = Σ_d w_d dt^{1−2d} A_dᵀA_d (interior columns) = DᵀD with D the stacked, scaled
+    difference operators, and the R of a QR factorization of D is Lᵀ (rows signed so the
+    diagonal is positive). QR of D is backward stable with cond(D) = √cond(K), where a
+    Cholesky of K sees cond(K) itself: with a jerk term K's condition number grows as n⁶
+    and passes 1/eps of float32 at a few tens of waypoints (a NaN factor), while the QR
+    factor stays accurate. D is dense ((Σ_d (T − d)) × n, built once per problem); the
+    solves with L stay banded (``linalg.cho_solve_banded``).
+    """
+    weights = jnp.asarray(weights)
+    k_ab, b, c = smoothness_metric(num_waypoints, weights, start, goal)
+    chol = _factor_from_root(num_waypoints, weights, k_ab)
     kinv = cho_solve_banded(chol, jnp.eye(k_ab.shape[1], dtype=k_ab.dtype))
     return Metric(k_ab, chol, b, c, kinv)
+
+
+def _factor_from_root(num_waypoints: int, weights: jax.Array, k_ab: jax.Array) -> jax.Array:
+    """Lower banded Cholesky factor of K from a QR of its square root D (``make_metric``)."""
+    dtype = k_ab.dtype
+    bw, n = k_ab.shape[0] - 1, k_ab.shape[1]
+    dt = 1.0 / (num_waypoints - 1)
+    rows = []
+    for d in range(1, weights.shape[0] + 1):
+        if num_waypoints - d <= 0:
+            continue
+        a = jnp.asarray(difference_matrix(num_waypoints, d)[:, 1:-1], dtype)
+        rows.append(jnp.sqrt(weights[d - 1] * dt ** (1 - 2 * d)).astype(dtype) * a)
+    r = jnp.linalg.qr(jnp.concatenate(rows, axis=0), mode="r")[:n]  # (n, n), K = RᵀR
+    r = r * jnp.where(jnp.diagonal(r) < 0, -1.0, 1.0).astype(dtype)[:, None]
+    j = jnp.arange(n)
+    bands = [jnp.where(j + off < n, r[j, jnp.minimum(j + off, n - 1)], 0.0)
+             for off in range(bw + 1)]
+    return jnp.stack(bands).astype(dtype)  # ab[off, j] = L[j + off, j] = R[j, j + off]
 
 
 def smooth_limit_correction(

@@ -27,6 +27,7 @@ from chomp_jax.collision import CollisionBackend, get_backend
 from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.metric import make_metric
 from chomp_jax.solver.check import CURVES, MAX_CHECK_CHUNKS, Check, fine_check, min_clearance
+from chomp_jax.solver.differentiable import guard_inputs
 from chomp_jax.solver.result import Result
 from chomp_jax.solver.rrt import MAX_ITERATIONS, GlobalPath, resample_path, rrt_connect
 from chomp_jax.solver.seeds import make_seeds, seeds_along
@@ -213,7 +214,8 @@ def solve(
         of the ``Problem`` so that problems stay what scene files describe (stacking and
         padding untouched) and one tuple of terms serves a batch of problems, and rather
         than a static option so that weights are traced: a sweep over a weight is one
-        compile.
+        compile. The global seeding stage plans around obstacles only; its paths pass
+        the same fine check, constraints included.
       num_waypoints: static T ≥ 3, endpoints included.
       num_seeds: static number of seeds.
       backend: static collision backend of the planner's costs: a name in
@@ -259,7 +261,11 @@ def solve(
 
     Returns:
       ``Result`` of the best seed.
+
+    Not differentiable (its loop stops on a check): ``jax.grad`` or ``jax.jvp`` through it
+    raise a ``TypeError`` that points to ``chomp_jax.solve_differentiable``.
     """
+    problem, planner, terms = guard_inputs((problem, planner, terms))
     backend = get_backend(backend)
     if seeding not in SEEDING:
         raise ValueError(f"seeding must be one of {SEEDING}, got {seeding!r}")
