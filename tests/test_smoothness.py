@@ -180,3 +180,26 @@ def test_cost_independent_of_resolution():
         traj = np.stack([np.sin(np.pi * s), s], axis=1)  # ∫(π² sin πs)² ds = π⁴/2
         vals.append(float(cost_direct(jnp.asarray(traj), w)))
     np.testing.assert_allclose(vals, 0.5 * np.pi**4 / 2, rtol=1e-2)
+
+
+@pytest.mark.parametrize("num_waypoints", [16, 32, 64])
+@pytest.mark.parametrize("weights", [(0.0, 1.0), (0.0, 1.0, 1.0), (0.5, 1.0, 0.2)])
+def test_metric_factor_is_backward_stable_in_float32(num_waypoints, weights):
+    # K with a jerk term is too ill-conditioned for a float32 Cholesky of K (NaN from
+    # T ≈ 24); the factor from a QR of K's square root reproduces K to float32 rounding.
+    from chomp_jax.planners.metric import make_metric
+
+    m = make_metric(num_waypoints, jnp.asarray(weights, jnp.float32), jnp.zeros(3, jnp.float32),
+                    jnp.ones(3, jnp.float32))
+    assert m.chol.dtype == jnp.float32
+    n = num_waypoints - 2
+    dense_k = sum(w * (num_waypoints - 1) ** (2 * d - 1)
+                  * (difference_matrix(num_waypoints, d).T
+                     @ difference_matrix(num_waypoints, d))[1:-1, 1:-1]
+                  for d, w in enumerate(weights, start=1))
+    ab = np.asarray(m.chol, np.float64)
+    low = np.zeros((n, n))
+    for off in range(ab.shape[0]):
+        low[np.arange(off, n), np.arange(n - off)] = ab[off, : n - off]
+    assert np.all(np.isfinite(ab)) and np.all(np.diag(low) > 0)
+    assert np.max(np.abs(low @ low.T - dense_k)) <= 1e-6 * np.max(np.abs(dense_k))
