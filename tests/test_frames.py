@@ -1,5 +1,6 @@
 """Link frames (chomp_jax.robots.frames) against MuJoCo C forward kinematics and Jacobians."""
 
+import dataclasses
 import os
 
 import jax
@@ -115,5 +116,10 @@ def test_unknown_link_and_robot_kinds():
     robot, _ = load_robot(os.path.join(SHARED_MBM, "panda"))
     with pytest.raises(KeyError, match="panda_hand"):
         cj.link_pose(robot, "no_such_link", jnp.zeros(7))
+    # Point robots and planar arms have frames of their own (tests/test_cost_terms.py); a
+    # robot of another kind (here a point robot with its own fk) has none.
+    with pytest.raises(KeyError, match="'link1', 'link2', 'link3', 'tip'"):
+        cj.link_pose(cj.planar_arm(), "link", jnp.zeros(3))
+    other = dataclasses.replace(cj.point_robot(2), fk=lambda params, q: q[None])
     with pytest.raises(TypeError, match="load_robot"):
-        cj.link_pose(cj.planar_arm(), "link", jnp.zeros(2))
+        cj.link_pose(other, "point", jnp.zeros(2))
