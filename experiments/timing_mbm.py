@@ -202,18 +202,20 @@ def main() -> None:
                             joint_names=robot.joint_names)
     lines = []
     if not args.no_main:
-        per_scene, total = run(robot, limits, args.scenes, args.limit, 32, None, "T=32 w=[0, 1]")
+        per_scene, total = run(robot, limits, args.scenes, args.limit, 32, None,
+                               f"defaults (T=32 w={list(cj.Chomp().derivative_weights)})")
         lines += [s["line"] for s in per_scene.values()] + [total]
         np.savez(out / "paths.npz", **{s: v["paths"] for s, v in per_scene.items()})
         print(table(lines), flush=True)
     if args.study:
-        # derivative_weights = (velocity, acceleration[, jerk]) weights in K; default (0, 1).
-        variants = [(32, None), (16, None), (64, None), (32, (1.0, 0.0)), (32, (1.0, 1.0)),
+        # derivative_weights = (velocity, acceleration[, jerk]) weights in K; None: default.
+        variants = [(32, None), (32, (0.0, 1.0)), (16, (0.0, 1.0)), (64, (0.0, 1.0)),
+                    (32, (1.0, 0.0)), (32, (1.0, 1.0)),
                     (32, (0.0, 1.0, 1.0)), (32, (0.0, 0.0, 1.0)), (16, (0.0, 1.0, 1.0)),
                     (24, (0.0, 1.0, 1.0))]
         study = []
         for num_t, weights in variants:
-            label = f"T={num_t} w={list(weights) if weights else [0.0, 1.0]}"
+            label = f"T={num_t} w={list(weights or cj.Chomp().derivative_weights)}"
             _, total = run(robot, limits, SCENES, args.study_limit, num_t, weights, label)
             study.append(total)
             print(json.dumps(total), flush=True)
