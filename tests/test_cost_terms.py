@@ -94,7 +94,7 @@ def test_objective_and_chomp_gradient_with_terms_match_numpy_and_finite_differen
             + 50.0 * np.sum(potential_np(outside_disc_np(traj), 0.05)) * dt
             + 2.0 * np.sum(np.diff(traj, axis=0) ** 2))
     got = planner.objective(ctx, q) - planner.objective(base, q)
-    np.testing.assert_allclose(got, want, rtol=1e-12)
+    np.testing.assert_allclose(got, want, rtol=1e-10)  # a difference of two objectives
     assert np.min(outside_disc_np(traj)) < 0 < np.max(outside_disc_np(traj))  # both branches
 
     # What CHOMP differentiates (Chomp.step: value_and_grad of the objective) against
