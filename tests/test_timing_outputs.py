@@ -151,12 +151,15 @@ def test_trajectories_npz_matches_the_records(runs):
         # difference: dt²/6 max|jerk| <= 4e-4 here, plus float32 rounding of q).
         fd = (q[2:] - q[:-2]) / (2 * DT)
         assert np.max(np.abs(fd - v[1:-1])) < 1e-3
-        # The limits as written, at every sample (the sample peaks are at most the dense
-        # peaks the records report).
+        # The limits as written, at every sample; the sample peaks match the peaks the
+        # records report (found on the verification grid, which samples every piece of the
+        # profile at its ends and middle: between those points a peak may be higher by a
+        # fraction of the 1e-3 margin the time scaling keeps below each limit).
         for col, lim, key in ((v, VELOCITY, "peak_velocity_ratio"),
                               (a, ACCELERATION, "peak_acceleration_ratio")):
             ratio = np.max(np.abs(col), axis=0) / np.array(lim)
-            assert np.all(ratio <= np.array(r[key]) + 1e-5), (key, ratio, r[key])
+            assert np.all(ratio <= 1.0 + 1e-6), (key, ratio)
+            assert np.all(ratio <= np.array(r[key]) * (1 + 1e-3) + 1e-6), (key, ratio, r[key])
         # Second differences over h = 5 dt (a triangle-weighted mean of q'' over [t-h, t+h],
         # so at most max|q''|): the run is float32, whose positions carry ~3e-6 of noise,
         # 4 * 3e-6 / h² = 0.005 here (over h = dt it would be 0.12).
