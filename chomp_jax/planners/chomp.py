@@ -34,10 +34,11 @@ class Chomp(Planner):
       seed_noise: scale (rad) of the random seeds (via points and smooth perturbations).
       momentum: momentum of the ``"optax"`` variant (unused by ``"covariant"``).
       derivative_weights: weights of velocity, acceleration (and jerk) in K; the length
-        (static) is the bandwidth of K. Default (0, 1, 1): acceleration and jerk, so the
-        spline through the waypoints (the curve that is checked and timed) bends less
-        and a time parameterization moves it faster; ``(0, 1)`` is the classic
-        acceleration-only CHOMP metric (``benchmarks/README.md`` compares them).
+        (static) is the bandwidth of K. Default (0, 1): the classic acceleration-only
+        CHOMP metric. (0, 1, 1) adds jerk: the spline through the waypoints (the curve
+        that is checked and timed) bends less and times faster, but the stiffer metric
+        leaves collisions less often on its own, so the global stage runs more
+        (``benchmarks/README.md`` compares them).
       num_iterations: static iteration budget.
       variant: static, ``"covariant"`` (plain CHOMP) or ``"optax"`` (the covariant
         preconditioner chained with optax momentum, see ``chomp_optax_chain``).
@@ -52,7 +53,7 @@ class Chomp(Planner):
     tol: float = 1e-5
     seed_noise: float = 0.5
     momentum: float = 0.5
-    derivative_weights: tuple = (0.0, 1.0, 1.0)
+    derivative_weights: tuple = (0.0, 1.0)
     num_iterations: int = static_field(default=200)
     variant: Literal["covariant", "optax"] = static_field(default="covariant")
 
