@@ -85,7 +85,31 @@ def check_panda_terms(ns):
     assert np.isfinite(float(result.cost))
 
 
+def check_gradient(ns):
+    # The implicit gradient against central finite differences of re-solves.
+    highest, grads = ns["highest"], ns["grads"]
+    assert bool(ns["meaningful"])
+    for i, (x, h) in enumerate(((0.0, 1e-2), (1000.0, 10.0))):
+        args = [0.0, 1000.0]
+        plus, minus = list(args), list(args)
+        plus[i], minus[i] = x + h, x - h
+        fd = (float(highest(*plus)[0]) - float(highest(*minus)[0])) / (2 * h)
+        assert float(grads[i]) == pytest.approx(fd, rel=2e-3, abs=1e-7), (i, grads[i], fd)
+    assert float(grads[0]) > 0.5  # moving the disc up lifts the path
+
+
+def check_timed(ns):
+    timed, spec = ns["result"].timed, ns["spec"]
+    n = int(timed.length)
+    assert bool(ns["result"].success) and bool(timed.ok)
+    assert float(timed.duration) == pytest.approx((n - 1) * spec.dt)
+    v = np.diff(np.asarray(timed.position)[:n], axis=0) / spec.dt
+    assert np.all(np.abs(v) <= np.asarray(spec.velocity) * (1 + 1e-3))
+
+
 CHECKS = {
+    "cj.solve_differentiable(p, cj.Chomp(obstacle_weight": check_gradient,
+    "spec = cj.TimingSpec.from_limits(": check_timed,
     "solve = cj.jit_solve(num_waypoints=32, num_seeds=4)\nresult = solve(problem, cj.Chomp(), "
     "jax.random.key(0))\n": check_first_block,
     "swept = jax.vmap(solve": check_terms_2d,
