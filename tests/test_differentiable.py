@@ -165,8 +165,10 @@ def _directions(theta):
     return out
 
 
-@pytest.mark.parametrize("mode", ["implicit", "unrolled"])
-@pytest.mark.parametrize("family", ["point", "arm", "panda"])
+@pytest.mark.parametrize(("family", "mode"), [
+    ("point", "implicit"), ("point", "unrolled"), ("arm", "implicit"), ("arm", "unrolled"),
+    ("panda", "implicit"),  # unrolled on the Panda: same code as the arm's, a long compile
+])
 def test_gradient_matches_central_differences(family, mode):
     case = CASES[family]()
     vg = value_and_grad(family, mode)
