@@ -36,3 +36,25 @@ class CompileCounter:
 
     def __exit__(self, *exc):
         jax.monitoring.unregister_event_duration_listener(self)
+
+
+SLOW_CLI = (
+    "import sys, time\n"
+    "from chomp_jax.app import report\n"
+    "write = report.JsonlAppender.write\n"
+    "def slow(self, recs):\n"
+    "    write(self, recs)\n"
+    "    time.sleep(0.4)\n"
+    "report.JsonlAppender.write = slow\n"
+    "from chomp_jax.app.cli import main\n"
+    "sys.exit(main(sys.argv[1:]))\n"
+)
+"""``python -c SLOW_CLI run ...``: the CLI with every results.jsonl append slowed down, so a
+test can interrupt a run between problems."""
+
+
+def cli_env(cache):
+    """Environment of a CLI subprocess with its own persistent compile cache folder."""
+    env = dict(os.environ, CHOMP_JAX_CACHE_DIR=str(cache))
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    return env

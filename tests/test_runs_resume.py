@@ -20,6 +20,7 @@ import time
 
 import pytest
 import tiny_mbm
+from conftest import SLOW_CLI, cli_env
 
 from chomp_jax.app import cli
 from chomp_jax.app.output import RunInterrupted, SignalGuard, signals_interrupt
@@ -29,23 +30,6 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 N_PROBLEMS = 6
 
 # Runs the CLI with a pause after every streamed write, so SIGINT lands mid-run.
-SLOW_CLI = (
-    "import sys, time\n"
-    "from chomp_jax.app import report\n"
-    "write = report.JsonlAppender.write\n"
-    "def slow(self, recs):\n"
-    "    write(self, recs)\n"
-    "    time.sleep(0.4)\n"
-    "report.JsonlAppender.write = slow\n"
-    "from chomp_jax.app.cli import main\n"
-    "sys.exit(main(sys.argv[1:]))\n"
-)
-
-
-def _env(cache):
-    env = dict(os.environ, CHOMP_JAX_CACHE_DIR=str(cache))
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    return env
 
 
 def _snapshot(folder):
@@ -67,7 +51,7 @@ def runs(tmp_path_factory):
     (scenes / "request0002.yaml").write_text(bad)
     req5 = (scenes / "request0005.yaml").read_text()
     (scenes / "request0005.yaml").write_text(req5.replace("[-1.0,", "[-2.5,"))
-    env = _env(root / "cache")
+    env = cli_env(root / "cache")
     ref = root / "reference"
     proc = subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", "run", str(config),
                            "--out", str(ref)], capture_output=True, text=True, timeout=300,

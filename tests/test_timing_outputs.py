@@ -26,6 +26,7 @@ import time
 import numpy as np
 import pytest
 import tiny_mbm
+from conftest import SLOW_CLI, cli_env
 
 from chomp_jax import runtime
 from chomp_jax.app import cli, report, trajectories
@@ -46,23 +47,6 @@ TIMING = """timing:
 """
 LIMITS = "acceleration: [2.0, 3.0]\n"
 
-SLOW_CLI = (
-    "import sys, time\n"
-    "from chomp_jax.app import report\n"
-    "write = report.JsonlAppender.write\n"
-    "def slow(self, recs):\n"
-    "    write(self, recs)\n"
-    "    time.sleep(0.4)\n"
-    "report.JsonlAppender.write = slow\n"
-    "from chomp_jax.app.cli import main\n"
-    "sys.exit(main(sys.argv[1:]))\n"
-)
-
-
-def _env(cache):
-    env = dict(os.environ, CHOMP_JAX_CACHE_DIR=str(cache))
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    return env
 
 
 def _run(args, env, **kw):
@@ -81,7 +65,7 @@ def runs(tmp_path_factory):
     config = tiny_mbm.write_setup(root, N_PROBLEMS)
     config.write_text(config.read_text() + TIMING)
     (root / "limits.yaml").write_text(LIMITS)
-    env = _env(root / "cache")
+    env = cli_env(root / "cache")
     ref = root / "reference"
     proc = _run(["run", str(config), "--out", str(ref)], env)
     assert proc.returncode == 0, proc.stderr

@@ -313,6 +313,25 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def _by_label_and_scene(records: Sequence[Mapping[str, Any]]
+                        ) -> list[tuple[str, str, list[Mapping[str, Any]]]]:
+    """``(planner label, scene, records)`` groups, in first-seen order.
+
+    A label with more than one scene gets an ``all`` group after its scenes.
+    """
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for rec in records:
+        key = (rec.get("label", rec["planner"]), rec.get("scene", ""))
+        groups.setdefault(key, []).append(rec)
+    out = []
+    for label in dict.fromkeys(k[0] for k in groups):
+        keys = [k for k in groups if k[0] == label]
+        out += [(label, k[1], groups[k]) for k in keys]
+        if len(keys) > 1:
+            out.append((label, "all", [r for k in keys for r in groups[k]]))
+    return out
+
+
 def timing_summary(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Motion times per (planner label, scene), plus an ``all`` row per planner.
 
@@ -331,27 +350,19 @@ def timing_summary(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]
     """
     if not any("timing_status" in r for r in records):
         return []
-    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
-    for rec in records:
-        groups.setdefault((rec.get("label", rec["planner"]), rec.get("scene", "")), []).append(rec)
     rows = []
-    for label in dict.fromkeys(k[0] for k in groups):
-        keys = [k for k in groups if k[0] == label]
-        scenes = [(k[1], groups[k]) for k in keys]
-        if len(scenes) > 1:
-            scenes.append(("all", [r for k in keys for r in groups[k]]))
-        for scene, recs in scenes:
-            timed = [r for r in recs if "timing_status" in r]
-            good = [r for r in timed if r["success"] and r["timing_status"] == "ok"]
-            jerk = [max(r["peak_jerk_ratio"]) for r in good
-                    if r.get("peak_jerk_ratio") and None not in r["peak_jerk_ratio"]]
-            rows.append({
-                "planner": label, "scene": scene, "n": len(recs), "timed": len(timed),
-                "timing_ok": sum(r["timing_status"] == "ok" for r in timed),
-                "executable": len(good),
-                "median_motion_time_s": _median([r.get("duration_s") for r in good]),
-                "median_peak_jerk_ratio": _median(jerk),
-            })
+    for label, scene, recs in _by_label_and_scene(records):
+        timed = [r for r in recs if "timing_status" in r]
+        good = [r for r in timed if r["success"] and r["timing_status"] == "ok"]
+        jerk = [max(r["peak_jerk_ratio"]) for r in good
+                if r.get("peak_jerk_ratio") and None not in r["peak_jerk_ratio"]]
+        rows.append({
+            "planner": label, "scene": scene, "n": len(recs), "timed": len(timed),
+            "timing_ok": sum(r["timing_status"] == "ok" for r in timed),
+            "executable": len(good),
+            "median_motion_time_s": _median([r.get("duration_s") for r in good]),
+            "median_peak_jerk_ratio": _median(jerk),
+        })
     return rows
 
 
@@ -436,21 +447,12 @@ def status_breakdown(records: Sequence[Mapping[str, Any]],
     """
     seen = list(dict.fromkeys(r["status"] for r in records))
     order = [s for s in status_names if s in seen] + [s for s in seen if s not in status_names]
-    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
-    for rec in records:
-        key = (rec.get("label", rec["planner"]), rec.get("scene", ""))
-        groups.setdefault(key, []).append(rec)
     rows = []
-    for label in dict.fromkeys(k[0] for k in groups):
-        keys = [k for k in groups if k[0] == label]
-        scenes = [(k[1], groups[k]) for k in keys]
-        if len(scenes) > 1:
-            scenes.append(("all", [r for k in keys for r in groups[k]]))
-        for scene, recs in scenes:
-            row: dict[str, Any] = {"planner": label, "scene": scene, "n": len(recs)}
-            for st in order:
-                row[st] = sum(r["status"] == st for r in recs)
-            rows.append(row)
+    for label, scene, recs in _by_label_and_scene(records):
+        row: dict[str, Any] = {"planner": label, "scene": scene, "n": len(recs)}
+        for st in order:
+            row[st] = sum(r["status"] == st for r in recs)
+        rows.append(row)
     return rows, order
 
 
