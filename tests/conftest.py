@@ -3,6 +3,11 @@ import os
 # Tests stay hermetic: the command line's persistent compilation cache is off unless a test
 # points it at its own folder (subprocesses inherit this).
 os.environ["CHOMP_JAX_CACHE_DIR"] = ""
+# The suite is compile-bound (small problems, many compiled solves): XLA's backend
+# optimization level 0 compiles faster and runs these small sizes about as fast. The
+# library's own defaults are untouched (benchmarks and experiments compile at the default).
+os.environ["XLA_FLAGS"] = " ".join(
+    [os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0"]).strip()
 
 import jax  # noqa: E402
 
