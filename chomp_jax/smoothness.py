@@ -117,7 +117,8 @@ def finite_differences(traj: jax.Array, order: int) -> jax.Array:
     """Unscaled forward differences A_d q̃ of a full trajectory (T, dof): (T − d, dof)."""
     num_waypoints = traj.shape[0]
     coef = difference_coefficients(order)
-    return sum(coef[k] * traj[k : num_waypoints - order + k] for k in range(order + 1))
+    # Python floats (weakly typed): a float32 trajectory stays float32 under x64.
+    return sum(float(coef[k]) * traj[k : num_waypoints - order + k] for k in range(order + 1))
 
 
 def smoothness_cost_direct(traj: jax.Array, weights: jax.Array) -> jax.Array:
