@@ -1,0 +1,176 @@
+"""The run viewer: ``view/index.html`` and one data script per problem, no network needed.
+
+Layout of ``view/`` (written by ``write_view``):
+
+* ``index.html``: the page, the viewer script inlined (``static/viewer.js``: a small WebGL 1
+  renderer of spheres, boxes, cylinders, capsules, planes and lines, written for this
+  package: no library, no CDN) and the run's manifest (robot sphere radii, planner labels,
+  problems and the file of each; also written alone as ``manifest.json``);
+* ``data/<n>.js``: problem ``n`` (1-based position in the run's problem order): its
+  obstacles and, per planner, the frames of its motion (``motion.Motion``): frame times,
+  sphere centres as int16 on a per-motion grid (origin + value · scale), each sphere's
+  distance ``highlight_distance`` as int16 in units of ``DIST_UNIT``, and the tip paths.
+
+The page loads a problem's script with a ``<script>`` tag, which browsers allow from
+``file://`` (``fetch`` is not), so the folder opens from disk or from any static server.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from chomp_jax.app.view.motion import Motion
+from chomp_jax.collision.check import world_geoms
+
+DIST_UNIT = 1e-4
+"""Resolution of the distances stored for highlighting (world units, metres for arms)."""
+
+_GRID = 32000
+"""Half-range of the int16 grid of sphere centres."""
+
+FOLDER = "view"
+"""The viewer's folder in a run folder."""
+
+MANIFEST = "manifest.json"
+"""The manifest of the page (also inlined in ``index.html``), for tools."""
+
+
+def _b64_int16(values: np.ndarray) -> str:
+    return base64.b64encode(np.ascontiguousarray(values, dtype="<i2").tobytes()).decode("ascii")
+
+
+def _round(x: Any, digits: int = 4) -> Any:
+    return np.round(np.asarray(x, np.float64), digits).tolist()
+
+
+def scene_items(world: Any) -> list[dict[str, Any]]:
+    """The obstacles of one world for the page and the filmstrips.
+
+    Args:
+      world: an unbatched ``World``.
+
+    Returns:
+      Dicts with ``kind`` (``"spheres"``, ``"boxes"``, ``"cylinders"``, ``"capsules"``,
+      ``"planes"``), ``pos`` (3,), ``quat`` (w, x, y, z) and ``size`` (MuJoCo's geom size:
+      radius; half sides; radius and half height; radius and half length; for a plane the
+      local z axis is its normal).
+    """
+    out = []
+    for g in world_geoms(world):
+        out.append({"kind": g["name"].rsplit("_", 1)[0], "pos": _round(g["pos"]),
+                    "quat": _round(g["quat"], 6), "size": _round(g["size"])})
+    return out
+
+
+def highlight_distance(m: Motion) -> np.ndarray:
+    """(F, S) the distance a sphere is coloured by: to the world, or to itself if negative.
+
+    A sphere is drawn as colliding when it penetrates an obstacle or a sphere it is checked
+    against for self-collision, and as near only when it is near an obstacle (neighbouring
+    links are always near each other, so self distances would mark them all the time).
+    """
+    return np.where(m.self_ < 0, np.minimum(m.world, m.self_), m.world)
+
+
+def encode_motion(m: Motion) -> dict[str, Any]:
+    """One motion as the page reads it (see the module docstring)."""
+    c = np.asarray(m.centers, np.float64)
+    lo, hi = c.reshape(-1, 3).min(0), c.reshape(-1, 3).max(0)
+    origin = (lo + hi) / 2
+    scale = max(float(np.max(hi - lo)) / (2 * _GRID), 1e-9)
+    grid = np.round((c - origin) / scale).astype(np.int16)
+    lim = 32767 * DIST_UNIT
+    d = np.clip(highlight_distance(m), -lim, lim) / DIST_UNIT
+    return {"label": m.label, "status": m.status, "success": m.success,
+            "min_distance": None if math.isnan(m.min_distance) else round(m.min_distance, 5),
+            "timed": m.timed, "time": _round(m.time, 4), "origin": origin.tolist(),
+            "scale": scale, "centers": _b64_int16(grid), "dist": _b64_int16(np.round(d)),
+            "tips": [_round(m.tips[:, k].reshape(-1), 4) for k in range(m.tips.shape[1])]}
+
+
+def camera_angles(motions: Sequence[Motion]) -> tuple[float, float]:
+    """Default view: (azimuth, elevation) in radians of the eye as seen from the target.
+
+    The eye looks from behind the robot's first sphere (its base, for an arm) towards the
+    middle of the motion, turned 40° to the side and raised 34°: obstacles usually stand in
+    front of a robot, so the arm is seen inside them rather than through their walls. A
+    robot-independent choice; the page's camera can be turned freely.
+    """
+    if not motions:
+        return -2.2, 0.45
+    c = np.asarray(motions[0].centers, np.float64)
+    ahead = c.reshape(-1, 3).mean(0)[:2] - c[0, 0, :2]
+    if float(np.hypot(*ahead)) < 1e-6:
+        return -2.2, 0.45
+    return float(math.atan2(-ahead[1], -ahead[0]) + math.radians(40)), math.radians(34)
+
+
+def _summary(motions: Sequence[Motion]) -> str:
+    return ", ".join(f"{m.label} {'ok' if m.success else m.status}" for m in motions)
+
+
+def _asset(name: str) -> str:
+    return resources.files("chomp_jax.app.view").joinpath("static", name).read_text("utf-8")
+
+
+def write_view(folder: str, motions: Sequence[Motion], worlds: Mapping[str, Any],
+               robot_radii: Any, labels: Sequence[str], near: float, title: str) -> list[str]:
+    """Write the viewer folder.
+
+    Args:
+      folder: the ``view/`` folder (created; the files this function writes are replaced,
+        other files are left alone).
+      motions: the motions to show (``motion.run_motions``), any order.
+      worlds: unbatched ``World`` per problem id (every problem of ``motions``).
+      robot_radii: (S,) collision sphere radii.
+      labels: planner labels in run order (the planner toggles).
+      near: initial "near" threshold of the highlighting (world units).
+      title: the page title.
+
+    Returns:
+      The written paths, ``index.html`` first.
+    """
+    data_dir = os.path.join(folder, "data")
+    os.makedirs(data_dir, exist_ok=True)
+    for name in os.listdir(data_dir):
+        if name.endswith(".js") and name[:-3].isdigit():
+            os.remove(os.path.join(data_dir, name))
+    by_problem: dict[str, list[Motion]] = {}
+    for m in motions:
+        by_problem.setdefault(m.problem, []).append(m)
+    order = {lab: i for i, lab in enumerate(labels)}
+    written, entries = [], []
+    for n, (pid, group) in enumerate(by_problem.items(), start=1):
+        group = sorted(group, key=lambda m: order.get(m.label, len(order)))
+        payload = {"id": pid, "scene": scene_items(worlds[pid]),
+                   "motions": [encode_motion(m) for m in group]}
+        name = f"{n:04d}.js"
+        path = os.path.join(data_dir, name)
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(f"window.chompViewData[{json.dumps(pid)}] = ")
+            json.dump(payload, fh, separators=(",", ":"))
+            fh.write(";\n")
+        written.append(path)
+        entries.append({"id": pid, "file": name, "summary": _summary(group)})
+    az, el = camera_angles(motions)
+    manifest = {"title": title, "labels": list(labels), "problems": entries,
+                "robot": {"radii": _round(robot_radii, 5)}, "near": float(near),
+                "dist_unit": DIST_UNIT, "camera": {"azimuth": az, "elevation": el}}
+    html = _asset("index.html")
+    html = html.replace("/*MANIFEST*/", json.dumps(manifest, separators=(",", ":"))
+                        .replace("</", "<\\/"))
+    html = html.replace("/*VIEWER*/", _asset("viewer.js"))
+    with open(os.path.join(folder, MANIFEST), "w", encoding="utf-8") as fh:
+        json.dump(manifest, fh, indent=1)
+    index = os.path.join(folder, "index.html")
+    with open(index, "w", encoding="utf-8") as fh:
+        fh.write(html)
+    return [index, *written]
