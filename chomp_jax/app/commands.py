@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 
 from chomp_jax import _xla, runtime
-from chomp_jax.app import plots, report, trajectories
+from chomp_jax.app import plots, report, trajectories, view
 from chomp_jax.app.config import (
     Config,
     ConfigError,
@@ -610,6 +610,10 @@ def run_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                                           spec.acceleration,
                                           os.path.join(out_dir, "timing.png")))
         written += [os.path.basename(p) for p in pngs]
+        if not _is_2d(problems):  # the 3-D viewer and filmstrips (summary.md: "Motion")
+            written += view.write_run_views(out_dir, problems, solved,
+                                            ordered if spec is not None else None, labels,
+                                            [p for _, p in built], f"chomp-jax run: {cfg.source}")
         report.write_json(os.path.join(out_dir, "metadata.json"), meta("complete", records))
     if guard.exit_status() is not None:
         return guard.exit_status()
