@@ -12,6 +12,10 @@ Commands:
   * ``chomp-jax robot FOLDER [--scene DIR ...] [--out PNG] [--json]``: print what was loaded
     for a robot folder or URDF (joints, limits, spheres, self pairs checked and skipped,
     warnings; ``app.robot_info``) and write a picture of its sphere model.
+  * ``chomp-jax view RUN_DIR [--problem ID] [--serve [--host H] [--port P]]``: open the
+    run's 3-D viewer (``view/index.html``, written by every arm run; built from the run's
+    files if missing) in the browser, or serve the run folder on 127.0.0.1
+    (``app.view_command``).
   * ``chomp-jax export RUN_DIR --format moveit|csv|npz [--out DIR]``: write every timed
     trajectory of ``RUN_DIR/trajectories.npz`` (a run with ``timing.enabled``) as a MoveIt
     ``RobotTrajectory`` YAML, a CSV or an npz file (``app.trajectories.export_run``).
@@ -110,6 +114,22 @@ def build_parser() -> argparse.ArgumentParser:
                         "trajectory, OUT/<planner label>/<problem>.<suffix>")
     p.add_argument("--debug", action="store_true",
                    help="show the Python traceback of an input error")
+    text = "open the 3-D viewer of a run (robot, scene, animated trajectories)"
+    p = sub.add_parser("view", help=text, description=text)
+    p.add_argument("run_dir", metavar="RUN_DIR", help="folder of a `chomp-jax run` of an arm")
+    p.add_argument("--problem", default=None, metavar="ID",
+                   help="problem to show first, e.g. box/0001 (default: the first)")
+    p.add_argument("--serve", action="store_true",
+                   help="serve the run folder over HTTP instead of opening the file")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on with --serve (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8000, help="port with --serve (0: any free)")
+    p.add_argument("--no-open", dest="open_browser", action="store_false",
+                   help="only print the address, do not start a browser")
+    p.add_argument("--rebuild", action="store_true",
+                   help="write view/ again from the run's files (config.yaml, results.jsonl)")
+    p.add_argument("--debug", action="store_true",
+                   help="show the Python traceback of an input error")
     return parser
 
 
@@ -133,6 +153,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _robot(args)
     if args.command == "export":
         return _export(args)
+    if args.command == "view":
+        return _view(args)
     debug = args.debug
     try:
         cfg = load_config(args.config, args.overrides)
@@ -204,6 +226,20 @@ def _export(args: argparse.Namespace) -> int:
     print(f"wrote {len(files)} {args.format} trajector{'y' if len(files) == 1 else 'ies'} "
           f"under {folder}/")
     return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    """Run ``chomp-jax view``; a folder that is not an arm run is one line, exit 2."""
+    from chomp_jax.app.view_command import view_command
+
+    try:
+        return view_command(args.run_dir, args.problem, serve=args.serve, host=args.host,
+                            port=args.port, open_browser=args.open_browser, force=args.rebuild)
+    except INPUT_ERRORS as e:
+        if args.debug:
+            raise
+        print(f"chomp-jax: error: {e}", file=sys.stderr)
+        return EXIT_CONFIG
 
 
 if __name__ == "__main__":
