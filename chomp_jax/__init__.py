@@ -6,6 +6,7 @@ The public API is flat; see the README for a tour.
 # Must run before JAX creates its CPU backend: sets the XLA:CPU options of chomp_jax._xla.
 from chomp_jax import _xla  # noqa: F401, I001
 from chomp_jax.goals.ik import IKResult, IKStatus, ik
+from chomp_jax.goals.kinds import GOAL_KINDS, JointGoalSet, goal_kind
 from chomp_jax.goals.plan import PosePlanResult, PoseStatus, plan_to_pose
 from chomp_jax.goals.pose import PoseGoal, pose_error, pose_goal_from_q
 from chomp_jax.planners.chomp import Chomp, chomp_optax_chain
@@ -48,6 +49,7 @@ from chomp_jax.timing import (
 
 __all__ = [
     "ENDPOINT_LIMIT_TOLERANCE",
+    "GOAL_KINDS",
     "STATUS_NAMES",
     "Check",
     "Chomp",
@@ -55,6 +57,7 @@ __all__ = [
     "DiffResult",
     "IKResult",
     "IKStatus",
+    "JointGoalSet",
     "JointLimits",
     "PlanContext",
     "Planner",
@@ -72,6 +75,7 @@ __all__ = [
     "covariant_preconditioner",
     "fine_check",
     "hyper_grid",
+    "goal_kind",
     "ik",
     "jit_solve",
     "link_names",

@@ -18,7 +18,7 @@ LAYERS: dict[float, tuple[str, ...]] = {
     0: ("chomp_jax._pytree", "chomp_jax.numerics", "chomp_jax._xla", "chomp_jax.data"),
     1: ("chomp_jax.linalg.*", "chomp_jax.smoothness", "chomp_jax.geometry.*"),
     2: ("chomp_jax.robots.*", "chomp_jax.trajectory", "chomp_jax.timing.*"),
-    2.5: ("chomp_jax.goals.pose",),  # the PoseGoal type, on the robots' link frames
+    2.5: ("chomp_jax.goals.pose", "chomp_jax.goals.kinds"),  # goal types, on link frames
     3: ("chomp_jax.problems.*", "chomp_jax.collision.*"),
     4: ("chomp_jax.costs", "chomp_jax.terms"),  # built-in costs; user cost terms as data
     4.5: ("chomp_jax.goals.ik",),  # batched IK on the costs' collision model

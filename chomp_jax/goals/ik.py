@@ -49,10 +49,11 @@ import numpy as np
 
 from chomp_jax.costs import obstacle_potential, sphere_world_distances, trajectory_clearance
 from chomp_jax.geometry.build import empty_world
-from chomp_jax.goals.pose import PoseGoal
+from chomp_jax.goals.kinds import pose_goals
+from chomp_jax.goals.pose import PoseGoal, pose_errors, pose_within
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.base import Robot
-from chomp_jax.robots.frames import link_pose, quat_to_mat, rotation_angle
+from chomp_jax.robots.frames import link_pose, quat_to_mat
 
 __all__ = ["IKResult", "IKStatus", "ik", "ik_status_name"]
 
@@ -96,8 +97,9 @@ class IKResult(NamedTuple):
         with ``collision=False``, which does not look at collisions).
       converged: (K,) bool: the seed stopped moving (a stationary point of the pose cost;
         also a local minimum away from the goal).
-      position_error: (K,) metres, by forward kinematics of ``q``.
-      orientation_error: (K,) radians.
+      position_error: (K,) metres, by forward kinematics of ``q`` (the largest over the
+        goals when there are several).
+      orientation_error: (K,) radians (likewise).
       min_distance: (K,) smallest world or self distance of the sphere model.
       seed_index: (K,) int32 seed each slot came from.
       num_valid: () int32 number of valid slots.
@@ -151,7 +153,7 @@ def _collision_potential(problem: Problem, q: jax.Array, clearance: jax.Array) -
 
 def ik(
     problem: Problem | Robot,
-    goal: PoseGoal,
+    goal: PoseGoal | tuple[PoseGoal, ...],
     key: jax.Array,
     *,
     num_seeds: int = 32,
@@ -178,7 +180,9 @@ def ik(
       problem: a ``Problem`` (robot, world; its ``start`` is the first seed with
         ``include_start`` and the reference of ``order="start"``), or a ``Robot`` from
         ``load_robot`` alone (no obstacles; self collision still counts).
-      goal: ``PoseGoal`` (unbatched).
+      goal: ``PoseGoal`` (unbatched), or a tuple of them, one per link, all to be reached
+        at once (e.g. both hands of a two-arm robot): the residual stacks 12 rows per
+        goal, and a solution must meet every goal's tolerances.
       key: PRNG key of the random seeds.
       num_seeds: static number of seeds N.
       num_solutions: static number of returned slots K ≤ N.
@@ -217,10 +221,12 @@ def ik(
     if not 0 <= polish <= num_iterations or num_iterations < 1:
         raise ValueError(f"need num_iterations >= 1 and 0 <= polish <= num_iterations, got "
                          f"{num_iterations}, {polish}")
-    if jnp.ndim(goal.position) != 1:
-        raise ValueError(f"ik takes one goal (position (3,)); vmap it over a batch, got "
-                         f"position of shape {jnp.shape(goal.position)}")
-    dtype = goal.position.dtype
+    goals = pose_goals(goal)
+    for g in goals:
+        if jnp.ndim(g.position) != 1:
+            raise ValueError(f"ik takes one goal (position (3,)); vmap it over a batch, got "
+                             f"position of shape {jnp.shape(g.position)}")
+    dtype = goals[0].position.dtype
     problem = _as_problem(problem, dtype)
     robot = problem.robot
     dof = robot.dof
@@ -240,16 +246,20 @@ def ik(
     rand = lo_s + jax.random.uniform(key, (num_seeds - fixed.shape[0], dof), dtype) * (hi_s - lo_s)
     seeds = jnp.clip(jnp.concatenate([fixed, rand], 0), lo, hi)
 
-    rot_goal = quat_to_mat(goal.orientation)
-    weight = goal.position_tolerance / goal.orientation_tolerance  # L (m/rad)
+    rot_goals = [quat_to_mat(g.orientation) for g in goals]
+    weights = [g.position_tolerance / g.orientation_tolerance for g in goals]  # L (m/rad)
     eps = jnp.asarray(clearance, dtype)
     inv_sqrt2 = 1.0 / np.sqrt(2.0)
-    floor = 0.5 * (0.1 * goal.position_tolerance) ** 2  # pose cost a collision step may keep
+    # Pose cost a collision step may keep: that of a tenth of the tightest tolerance.
+    floor = 0.5 * (0.1 * jnp.min(jnp.stack([g.position_tolerance for g in goals]))) ** 2
+    num_res = 12 * len(goals)
 
     def residual(q):
-        x, r = link_pose(robot, goal.link, q, goal.offset)
-        res = jnp.concatenate([x - goal.position,
-                               (weight * inv_sqrt2) * (r - rot_goal).reshape(9)])
+        parts = []
+        for g, rot_goal, weight in zip(goals, rot_goals, weights, strict=True):
+            x, r = link_pose(robot, g.link, q, g.offset)
+            parts += [x - g.position, (weight * inv_sqrt2) * (r - rot_goal).reshape(9)]
+        res = jnp.concatenate(parts)
         return res, res
 
     def evaluate(q):
@@ -296,7 +306,14 @@ def ik(
     need = ((its >= 1) & (its <= budget) & (its % collision_every == 1 % collision_every)
             ) | (table >= 0)
     restart_at, need = jnp.asarray(table), jnp.asarray(need)
-    tol_o = weight * goal.orientation_tolerance  # the tolerance in residual units
+    def near_goal(r):
+        """Every goal within its tolerances, judged on the residual (12 rows a goal)."""
+        ok = jnp.ones((), bool)
+        for i, (g, weight) in enumerate(zip(goals, weights, strict=True)):
+            ri = r[12 * i:12 * (i + 1)]
+            ok &= ((jnp.linalg.norm(ri[:3]) <= g.position_tolerance)
+                   & (jnp.linalg.norm(ri[3:]) <= weight * g.orientation_tolerance))
+        return ok
 
     def step(carry, it, pot_c, grad_c):
         # The candidate is evaluated once; a rejected one falls back on the carried
@@ -315,8 +332,7 @@ def ik(
         q_mark = jnp.where(it == num_iterations - 4, q, q_mark)
         cand = propose(q, r, jac, grad, lam, it)
         if restarts:
-            near = ((jnp.linalg.norm(r[:3]) <= goal.position_tolerance)
-                    & (jnp.linalg.norm(r[3:]) <= tol_o))
+            near = near_goal(r)
             k = restart_at[it]
             again = (k >= 0) & ~(near & (pot < 0.5 * eps))
             cand = jnp.where(again, fresh[jnp.maximum(k, 0)], cand)
@@ -337,7 +353,7 @@ def ik(
 
     def run(q0, fresh):
         n = (num_seeds,)
-        carry0 = (q0, jnp.zeros(n + (12,), dtype), jnp.zeros(n + (12, dof), dtype),
+        carry0 = (q0, jnp.zeros(n + (num_res,), dtype), jnp.zeros(n + (num_res, dof), dtype),
                   jnp.zeros_like(q0), jnp.zeros(n, dtype), jnp.full(n, jnp.inf, dtype),
                   jnp.full(n, 1e-3, dtype), q0, q0, fresh)
         # One extra iteration: the first evaluates the seed.
@@ -349,10 +365,7 @@ def ik(
     qs, converged = run(seeds, jnp.clip(fresh, lo, hi))  # (N, dof), (N,)
 
     # Judge every seed by forward kinematics and the sphere model, not by its cost.
-    x, r = link_pose(robot, goal.link, qs, goal.offset)
-    pos_err = jnp.sqrt(jnp.sum((x - goal.position) ** 2, axis=-1))
-    ori_err = rotation_angle(r, rot_goal)
-    within = (pos_err <= goal.position_tolerance) & (ori_err <= goal.orientation_tolerance)
+    within, pos_err, ori_err = pose_within(robot, goals, qs)
     in_limits = jnp.all((qs >= lo) & (qs <= hi), axis=-1)
     world_min, self_min = trajectory_clearance(problem, qs)
     min_d = jnp.minimum(world_min, self_min)
@@ -365,7 +378,9 @@ def ik(
         pref = jnp.max(jnp.abs(qs - problem.start.astype(dtype)), axis=-1)
     else:
         pref = -min_d
-    err = (pos_err / goal.position_tolerance + ori_err / goal.orientation_tolerance)
+    pe_all, oe_all = pose_errors(robot, goals, qs)  # (N, G)
+    err = jnp.sum(pe_all / jnp.stack([g.position_tolerance for g in goals])
+                  + oe_all / jnp.stack([g.orientation_tolerance for g in goals]), -1)
     score = jnp.where(good, pref, jnp.inf)
     rank = jnp.lexsort((jnp.where(good, 0.0, jnp.nan_to_num(err, nan=jnp.inf)), score,
                         (~good).astype(jnp.int32)))

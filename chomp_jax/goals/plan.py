@@ -1,16 +1,16 @@
-"""Planning to a pose goal: IK solutions as joint goals, solved in one batch, best kept.
+"""Planning to a pose goal, with the IK solutions and per-slot outcomes in the result.
 
-``plan_to_pose`` runs ``chomp_jax.goals.ik.ik`` for the pose, turns its K slots into K
-joint-goal problems (same robot, world and start), solves them in one ``jax.vmap`` of
-``chomp_jax.solve`` and keeps the valid trajectory of lowest objective
-(``strategy="batch"``), or solves them one by one until the first success
-(``strategy="sequential"``). The solver loop is untouched: each is an ordinary joint-goal
-solve.
+``plan_to_pose(problem, goal, ...)`` is ``chomp_jax.solve`` on the problem with its goal
+replaced by the pose goal (``chomp_jax.solver.goal_set``: ``chomp_jax.goals.ik.ik`` gives K
+joint goals, each an ordinary joint-goal solve, ``strategy="batch"`` in one ``jax.vmap``
+keeping the valid trajectory of lowest objective, ``"sequential"`` one by one until the
+first success), returning a ``PosePlanResult`` that keeps the ``IKResult`` and each slot's
+success and cost beside the chosen ``Result``.
 
 Success is judged independently of the optimizer: the solver's fine check passed (its
 ``Result.success``), the goal came from a valid IK slot, and forward kinematics of the
 returned trajectory's last waypoint is within the goal's tolerances
-(``chomp_jax.goals.pose.pose_error``); the errors are in the result.
+(``chomp_jax.goals.pose.pose_within``); the errors are in the result.
 """
 
 from __future__ import annotations
@@ -22,10 +22,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from chomp_jax.goals.ik import IKResult, ik
-from chomp_jax.goals.pose import PoseGoal, pose_error
+from chomp_jax.goals.ik import IKResult
+from chomp_jax.goals.pose import PoseGoal
 from chomp_jax.problems.problem import Problem
 from chomp_jax.solver import Result, solve
+from chomp_jax.solver.goal_set import solve_goal_set
+from chomp_jax.solver.status import Status
 
 __all__ = ["PosePlanResult", "PoseStatus", "plan_to_pose", "pose_status_name"]
 
@@ -84,36 +86,6 @@ STRATEGIES = ("batch", "sequential")
 """Values of ``plan_to_pose(..., strategy=...)``."""
 
 
-def _sequential(problem, goal, planner, sol, goals, keys, solve_options):
-    """Solve the valid IK goals one after the other until one succeeds (a while_loop)."""
-    def one(i):
-        p = Problem(problem.robot, problem.world, problem.start, goals[i], name=problem.name)
-        return solve(p, planner, keys[i], **solve_options)
-
-    shapes = jax.eval_shape(one, 0)
-    num_goals = goals.shape[0]
-    results = jax.tree_util.tree_map(
-        lambda s: jnp.zeros((num_goals,) + s.shape, s.dtype), shapes)
-    results = results._replace(cost=jnp.full(num_goals, jnp.inf, shapes.cost.dtype),
-                               status=jnp.full(num_goals, -1, shapes.status.dtype))
-
-    def cond(carry):
-        i, _, done = carry
-        return (i < num_goals) & ~done & sol.valid[jnp.minimum(i, num_goals - 1)]
-
-    def body(carry):
-        i, res, _ = carry
-        r = one(i)
-        pe, oe = pose_error(problem.robot, goal, r.trajectory[-1])
-        ok = r.success & (pe <= goal.position_tolerance) & (oe <= goal.orientation_tolerance)
-        res = jax.tree_util.tree_map(lambda a, b: a.at[i].set(b), res, r)
-        return i + 1, res, ok
-
-    _, results, _ = jax.lax.while_loop(cond, body, (jnp.zeros((), jnp.int32), results,
-                                                    jnp.zeros((), bool)))
-    return results
-
-
 def plan_to_pose(
     problem: Problem,
     goal: PoseGoal,
@@ -157,45 +129,23 @@ def plan_to_pose(
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
     solve_options.setdefault("seeding", "local" if strategy == "batch" else "auto")
-    ik_options = dict(ik_options or {})
-    ik_options["num_solutions"] = num_goals
-    ik_options.setdefault("num_seeds", max(32, num_goals))
-    k_ik, k_plan = jax.random.split(key)
-    sol = ik(problem, goal, k_ik, **ik_options)
-
-    goals = sol.q.astype(problem.start.dtype)
-    keys = jax.random.split(k_plan, num_goals)
-    if strategy == "batch":
-        problems = Problem(problem.robot, problem.world, problem.start, goals,
-                           name=problem.name)
-        axes = Problem(robot=jax.tree_util.tree_map(lambda _: None, problem.robot),
-                       world=jax.tree_util.tree_map(lambda _: None, problem.world),
-                       start=None, goal=0)
-        results = jax.vmap(lambda p, k: solve(p, planner, k, **solve_options),
-                           in_axes=(axes, 0))(problems, keys)
-    else:
-        results = _sequential(problem, goal, planner, sol, goals, keys, solve_options)
-
-    # Independent of the optimizer: forward kinematics of each returned last waypoint.
-    pos_err, ori_err = pose_error(problem.robot, goal, results.trajectory[:, -1])
-    within = (pos_err <= goal.position_tolerance) & (ori_err <= goal.orientation_tolerance)
-    ok = results.success & sol.valid & within
-    cost = jnp.where(jnp.isfinite(results.cost), results.cost, jnp.inf)
-    # Best: a success of lowest objective; else a valid IK goal's attempt; else slot 0.
-    best = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, cost, jnp.inf)),
-                     jnp.argmax(sol.valid)).astype(jnp.int32)
+    posed = Problem(problem.robot, problem.world, problem.start, goal, name=problem.name)
+    out = solve_goal_set(solve, posed, planner, key, num_goals=num_goals,
+                         goal_strategy=strategy, ik_options=ik_options, **solve_options)
+    r = out.result
     status = jnp.select(
-        [~sol.success, jnp.any(ok), ~jnp.any(results.success & sol.valid)],
-        [PoseStatus.NO_IK_SOLUTION, PoseStatus.SUCCESS, PoseStatus.PLAN_FAILED],
-        PoseStatus.POSE_NOT_REACHED).astype(jnp.int32)
+        [r.status == Status.SUCCESS, r.status == Status.NO_IK_SOLUTION,
+         r.status == Status.POSE_NOT_REACHED],
+        [PoseStatus.SUCCESS, PoseStatus.NO_IK_SOLUTION, PoseStatus.POSE_NOT_REACHED],
+        PoseStatus.PLAN_FAILED).astype(jnp.int32)
     return PosePlanResult(
-        result=jax.tree_util.tree_map(lambda a: a[best], results),
-        success=jnp.any(ok),
+        result=r._replace(goal_index=None, position_error=None, orientation_error=None),
+        success=r.success,
         status=status,
-        goal_index=best,
-        position_error=pos_err[best],
-        orientation_error=ori_err[best],
-        goal_success=ok,
-        goal_cost=results.cost,
-        ik=sol,
+        goal_index=r.goal_index,
+        position_error=r.position_error,
+        orientation_error=r.orientation_error,
+        goal_success=out.goal_success,
+        goal_cost=out.goal_cost,
+        ik=out.ik,
     )

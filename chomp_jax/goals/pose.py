@@ -17,7 +17,7 @@ import jax.numpy as jnp
 from chomp_jax._pytree import pytree_dataclass, static_field
 from chomp_jax.robots.frames import link_pose, mat_to_quat, quat_to_mat, rotation_angle
 
-__all__ = ["PoseGoal", "pose_error", "pose_goal_from_q"]
+__all__ = ["PoseGoal", "pose_error", "pose_goal_from_q", "pose_errors", "pose_within"]
 
 POSITION_TOLERANCE = 1e-3
 """Default position tolerance of a ``PoseGoal`` (m)."""
@@ -147,3 +147,44 @@ def pose_error(robot: Any, goal: PoseGoal, q: jax.Array) -> tuple[jax.Array, jax
     x, r = link_pose(robot, goal.link, q, goal.offset)
     dp = x - goal.position
     return (jnp.sqrt(jnp.sum(dp * dp, axis=-1)), rotation_angle(r, goal.rotation))
+
+
+def _as_tuple(goal: Any) -> tuple[PoseGoal, ...]:
+    return (goal,) if isinstance(goal, PoseGoal) else tuple(goal)
+
+
+def pose_errors(robot: Any, goal: Any, q: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Per-link errors of configurations against one or several pose goals.
+
+    Args:
+      robot: a ``Robot`` from ``load_robot``.
+      goal: a ``PoseGoal`` or a tuple of them (one per link).
+      q: (..., dof) configurations.
+
+    Returns:
+      position_error: (..., G) metres, one column per goal.
+      orientation_error: (..., G) radians.
+    """
+    errs = [pose_error(robot, g, q) for g in _as_tuple(goal)]
+    return (jnp.stack([e[0] for e in errs], -1), jnp.stack([e[1] for e in errs], -1))
+
+
+def pose_within(robot: Any, goal: Any, q: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Whether configurations reach every pose goal within its tolerances.
+
+    Args:
+      robot: a ``Robot`` from ``load_robot``.
+      goal: a ``PoseGoal`` or a tuple of them.
+      q: (..., dof) configurations.
+
+    Returns:
+      within: (...,) bool, every goal within both of its tolerances.
+      position_error: (...,) largest position error over the goals (m).
+      orientation_error: (...,) largest orientation error over the goals (rad).
+    """
+    goals = _as_tuple(goal)
+    pe, oe = pose_errors(robot, goals, q)
+    ptol = jnp.stack([jnp.asarray(g.position_tolerance) for g in goals], -1)
+    otol = jnp.stack([jnp.asarray(g.orientation_tolerance) for g in goals], -1)
+    within = jnp.all((pe <= ptol) & (oe <= otol), axis=-1)
+    return within, jnp.max(pe, -1), jnp.max(oe, -1)

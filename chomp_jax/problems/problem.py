@@ -21,7 +21,9 @@ class Problem:
       robot: the ``Robot`` (shared, never batched, by ``stack_problems``).
       world: the ``World`` of obstacles.
       start: (dof,) start configuration.
-      goal: (dof,) goal configuration.
+      goal: the goal: a (dof,) configuration, a ``chomp_jax.JointGoalSet`` (any of K
+        configurations) or a pose goal (``chomp_jax.PoseGoal`` or a tuple of them, one per
+        link); the kind is static (``chomp_jax.goals.kinds.goal_kind``).
       name: identifier (e.g. ``"box/0001"``). It is deliberately not part of the pytree
         structure, so problems that differ only by name share one compiled solve; it does
         not survive a trip through ``jax.jit`` or ``vmap`` (it comes back as "").
@@ -48,6 +50,12 @@ jax.tree_util.register_pytree_with_keys(
     lambda _, children: Problem(*children, name=""),
     flatten_func=lambda p: ((p.robot, p.world, p.start, p.goal), None),
 )
+
+
+def goal_structure(goal: object) -> object:
+    """The static structure of a goal (kind, links, set size): equal for stackable goals."""
+    leaves, tree = jax.tree_util.tree_flatten(goal)
+    return tree, tuple(np.shape(x) for x in leaves)
 
 
 def same_robot(a: Robot, b: Robot) -> bool:
@@ -91,12 +99,16 @@ def stack_problems(problems: list[Problem]) -> Problem:
                 f"joints {list(p.robot.joint_names)}, problem 0 ({problems[0].name!r}) has "
                 f"{robot.name!r} with joints {list(robot.joint_names)}; a stack shares one "
                 "robot")
+    kinds = {goal_structure(p.goal) for p in problems}
+    if len(kinds) > 1:
+        raise ValueError("stack_problems: the problems' goals differ in kind or structure "
+                         "(joint, joint set, pose goal of which links); a stack shares one")
     world = stack_worlds([p.world for p in problems])
     return Problem(
         robot=robot,
         world=world,
         start=jnp.stack([p.start for p in problems]),
-        goal=jnp.stack([p.goal for p in problems]),
+        goal=jax.tree_util.tree_map(lambda *g: jnp.stack(g), *[p.goal for p in problems]),
         name="|".join(p.name for p in problems),
     )
 
@@ -105,4 +117,5 @@ def problem_axes(problem: Problem) -> Problem:
     """``in_axes`` for ``jax.vmap`` over a stacked problem: robot shared, the rest batched."""
     robot_axes = jax.tree_util.tree_map(lambda _: None, problem.robot)
     world_axes = jax.tree_util.tree_map(lambda _: 0, problem.world)
-    return Problem(robot=robot_axes, world=world_axes, start=0, goal=0)
+    goal_axes = jax.tree_util.tree_map(lambda _: 0, problem.goal)
+    return Problem(robot=robot_axes, world=world_axes, start=0, goal=goal_axes)

@@ -43,7 +43,8 @@ def batched_solve_fn(opts: dict[str, Any]) -> Callable[..., Any]:
     def fn(problems: Any, planner: Any, keys: Any) -> Any:
         if keys.shape[0] == 1:
             single = replace(problems, world=jax.tree.map(lambda x: x[0], problems.world),
-                             start=problems.start[0], goal=problems.goal[0])
+                             start=problems.start[0],
+                             goal=jax.tree.map(lambda x: x[0], problems.goal))
             return jax.tree.map(lambda x: x[None], one(single, planner, keys[0]))
         return jax.vmap(one, in_axes=(problem_axes(problems), None, 0))(problems, planner, keys)
 

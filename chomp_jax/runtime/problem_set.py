@@ -34,7 +34,8 @@ class ProblemSet:
         stacked = dataclasses.replace(stack_problems(list(problems)), name="batch")
         host = np.asarray
         stacked = dataclasses.replace(stacked, world=jax.tree.map(host, stacked.world),
-                                      start=host(stacked.start), goal=host(stacked.goal))
+                                      start=host(stacked.start),
+                                      goal=jax.tree.map(host, stacked.goal))
         return cls(names, stacked)
 
     def __len__(self) -> int:
@@ -49,7 +50,8 @@ class ProblemSet:
         """Return the problems at host indices ``idx`` (NumPy int array), still stacked."""
         s = self.stacked
         return dataclasses.replace(s, world=jax.tree.map(lambda x: x[idx], s.world),
-                                   start=s.start[idx], goal=s.goal[idx])
+                                   start=s.start[idx],
+                                   goal=jax.tree.map(lambda x: x[idx], s.goal))
 
     def subset(self, idx: Any) -> ProblemSet:
         """Return the problems at host indices ``idx`` as a ``ProblemSet``.

@@ -38,6 +38,11 @@ class Result(NamedTuple):
       constraint_min: (num_terms,) smallest g of each constraint term over the
         configurations the fine check checked (per-configuration terms) or on the
         waypoints (trajectory terms); ≥ 0 for all when ``success``; NaN for cost terms.
+      goal_index: () int32 goal of a goal set, or IK slot of a pose goal, that the returned
+        trajectory ends at (``chomp_jax.solver.goal_set``); None for a joint goal.
+      position_error: () metres, forward kinematics of the last waypoint against a pose
+        goal (the largest over its links); None unless the goal is a pose.
+      orientation_error: () radians, likewise.
     """
 
     trajectory: jax.Array
@@ -54,6 +59,9 @@ class Result(NamedTuple):
     timed: Any = None
     term_values: Any = None
     constraint_min: Any = None
+    goal_index: Any = None
+    position_error: Any = None
+    orientation_error: Any = None
 
     def status_names(self) -> np.ndarray:
         """Status names with the same shape as ``status``."""

@@ -24,10 +24,12 @@ import jax.numpy as jnp
 
 from chomp_jax import _xla
 from chomp_jax.collision import CollisionBackend, get_backend
+from chomp_jax.goals.kinds import goal_kind
 from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.metric import make_metric
 from chomp_jax.solver.check import CURVES, MAX_CHECK_CHUNKS, Check, fine_check, min_clearance
 from chomp_jax.solver.differentiable import guard_inputs
+from chomp_jax.solver.goal_set import NUM_GOALS, solve_goal_set
 from chomp_jax.solver.result import Result
 from chomp_jax.solver.rrt import MAX_ITERATIONS, GlobalPath, resample_path, rrt_connect
 from chomp_jax.solver.seeds import make_seeds, seeds_along
@@ -197,11 +199,19 @@ def solve(
     seeding: str = "auto",
     curve: str = "spline",
     timing: TimingSpec | None = None,
+    num_goals: int = NUM_GOALS,
+    goal_strategy: str = "sequential",
+    ik_options: Any = None,
 ) -> Result:
     """Plan one problem with several seeds in one batch; return the best valid seed.
 
     Args:
-      problem: ``Problem`` (robot, world, start (dof,), goal (dof,)).
+      problem: ``Problem`` (robot, world, start (dof,), goal). The goal is a joint goal
+        (dof,), a ``JointGoalSet`` (reach any of its configurations) or a pose goal
+        (``PoseGoal`` or a tuple of them, one per link): the last two are solved by
+        ``chomp_jax.solver.goal_set`` as K joint-goal solves (IK solutions for a pose),
+        ``Result.goal_index`` (and ``position_error`` / ``orientation_error``) say which
+        goal was reached and how well.
       planner: a ``Planner`` (``Chomp``, ``Stomp``); float leaves may be traced.
       key: PRNG key (seeds and STOMP noise).
       terms: user cost terms, a ``CostTerm`` or a sequence of them
@@ -258,6 +268,13 @@ def solve(
       timing: static optional ``TimingSpec``: the returned trajectory's spline is timed
         under its limits in the same call (``Result.timed``; None: not timed). Timing
         follows the spline, so it goes with ``curve="spline"``.
+      num_goals: static; a pose goal is planned to this many IK solutions (at most).
+      goal_strategy: static, for a goal set or a pose goal: ``"sequential"`` (default) plans
+        to the goals one by one, nearest the start first, until one succeeds;
+        ``"batch"`` plans to all of them in one ``vmap`` and keeps the valid trajectory of
+        lowest objective.
+      ik_options: static keyword options of ``chomp_jax.ik`` for a pose goal (a dict, or a
+        tuple of (name, value) pairs to keep it hashable).
 
     Returns:
       ``Result`` of the best seed.
@@ -266,6 +283,15 @@ def solve(
     raise a ``TypeError`` that points to ``chomp_jax.solve_differentiable``.
     """
     problem, planner, terms = guard_inputs((problem, planner, terms))
+    if goal_kind(problem.goal) != "joint":
+        options = dict(
+            num_waypoints=num_waypoints, num_seeds=num_seeds, backend=backend,
+            check_resolution=check_resolution, check_points=check_points,
+            max_check_chunks=max_check_chunks, check_every=check_every, cost_fn=cost_fn,
+            restarts=restarts, seeding=seeding, curve=curve, timing=timing)
+        return solve_goal_set(solve, problem, planner, key, terms, num_goals=num_goals,
+                              goal_strategy=goal_strategy, ik_options=ik_options,
+                              **options).result
     backend = get_backend(backend)
     if seeding not in SEEDING:
         raise ValueError(f"seeding must be one of {SEEDING}, got {seeding!r}")

@@ -20,6 +20,8 @@ class Status(enum.IntEnum):
     JOINT_LIMITS = 5
     CHECK_TOO_COARSE = 6
     CONSTRAINT_VIOLATED = 7
+    NO_IK_SOLUTION = 8
+    POSE_NOT_REACHED = 9
 
     @property
     def message(self) -> str:
@@ -45,6 +47,10 @@ _MESSAGES = {
                              "than the resolution",
     Status.CONSTRAINT_VIOLATED: "collision-free within joint limits, but a constraint term is "
                                 "negative at a checked configuration (Result.constraint_min)",
+    Status.NO_IK_SOLUTION: "no valid IK solution of the pose goal (unreachable, outside the "
+                           "joint limits or in collision from every IK seed)",
+    Status.POSE_NOT_REACHED: "collision-free within joint limits, but the last waypoint is "
+                             "outside the pose goal's tolerances",
 }
 
 STATUS_NAMES: tuple[str, ...] = tuple(s.label for s in Status)

@@ -16,8 +16,10 @@ from typing import Any
 import jax
 import numpy as np
 
+from chomp_jax.goals.kinds import goal_kind, pose_goals
 from chomp_jax.planners.base import Planner
 from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE
+from chomp_jax.robots.frames import link_names
 from chomp_jax.terms import as_terms, check_differentiable
 from chomp_jax.timing.spec import TimingSpec
 
@@ -65,7 +67,8 @@ def validate_problem(problem: Any) -> None:
     dof = robot.dof
     lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
     batch = _batch_shape(problem.world)
-    for name in ("start", "goal"):
+    kind = goal_kind(problem.goal)
+    for name in ("start", "goal") if kind == "joint" else ("start",):
         x = np.asarray(getattr(problem, name))
         if x.shape != batch + (dof,):
             want = f"{batch + (dof,)}" if batch else f"({dof},)"
@@ -80,6 +83,10 @@ def validate_problem(problem: Any) -> None:
                 f"problem.{name} is outside the joint limits: joint {robot.joint_names[j]!r} "
                 f"= {x[..., j].tolist()} not in [{lo[j]}, {hi[j]}] (tolerance "
                 f"{ENDPOINT_LIMIT_TOLERANCE})")
+    if kind == "joint_set":
+        _validate_goal_set(problem.goal, robot, batch)
+    elif kind == "pose":
+        _validate_pose_goals(pose_goals(problem.goal), robot, batch)
     for leaf_path, leaf in jax.tree_util.tree_leaves_with_path(problem.world):
         arr = np.asarray(leaf)
         if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
@@ -94,6 +101,54 @@ def validate_problem(problem: Any) -> None:
                 i = int(np.argwhere(neg)[0][mask.ndim - 1])
                 raise ValueError(f"problem.world.{kind}.{field}[{i}] must be >= 0, got "
                                  f"{v[neg].tolist()[0]}")
+
+
+def _validate_goal_set(goal: Any, robot: Any, batch: tuple[int, ...]) -> None:
+    """One-line errors for a ``JointGoalSet``: shapes, finite, valid slots in the limits."""
+    q, valid = np.asarray(goal.q), np.asarray(goal.valid)
+    dof = robot.dof
+    if q.ndim != len(batch) + 2 or q.shape[:len(batch)] != batch or q.shape[-1] != dof:
+        raise ValueError(f"problem.goal.q (JointGoalSet) must have shape {batch + ('K', dof)}"
+                         f" for robot {robot.name!r}, got {q.shape}")
+    if valid.shape != q.shape[:-1] or valid.dtype != bool:
+        raise ValueError(f"problem.goal.valid must be bool of shape {q.shape[:-1]}, got "
+                         f"{valid.dtype} {valid.shape}")
+    if not np.all(np.any(valid, axis=-1)):
+        raise ValueError("problem.goal (JointGoalSet) has no valid goal")
+    if not np.all(np.isfinite(q[valid])):
+        raise ValueError("problem.goal.q contains NaN or inf")
+    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+    bad = ((q < lo - ENDPOINT_LIMIT_TOLERANCE) | (q > hi + ENDPOINT_LIMIT_TOLERANCE)) & valid[
+        ..., None]
+    if np.any(bad):
+        j = int(np.argwhere(bad)[0][-1])
+        raise ValueError(f"problem.goal.q is outside the joint limits: joint "
+                         f"{robot.joint_names[j]!r} not in [{lo[j]}, {hi[j]}] (tolerance "
+                         f"{ENDPOINT_LIMIT_TOLERANCE})")
+
+
+def _validate_pose_goals(goals: Any, robot: Any, batch: tuple[int, ...]) -> None:
+    """One-line errors for pose goals: known links, shapes, finite, positive tolerances."""
+    names = link_names(robot)
+    for i, g in enumerate(goals):
+        where = "problem.goal" if len(goals) == 1 else f"problem.goal[{i}]"
+        if g.link not in names:
+            raise ValueError(f"{where}.link {g.link!r} is not a link of robot {robot.name!r}"
+                             f" (links: {', '.join(names)})")
+        for field, tail in (("position", (3,)), ("orientation", (4,)), ("offset", (3,)),
+                            ("position_tolerance", ()), ("orientation_tolerance", ())):
+            x = np.asarray(getattr(g, field))
+            if x.shape != batch + tail:
+                raise ValueError(f"{where}.{field} must have shape {batch + tail}, got "
+                                 f"{x.shape}")
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"{where}.{field} contains NaN or inf")
+        if np.any(np.asarray(g.position_tolerance) <= 0) or np.any(
+                np.asarray(g.orientation_tolerance) <= 0):
+            raise ValueError(f"{where}: position_tolerance and orientation_tolerance must be "
+                             "> 0")
+        if np.any(np.linalg.norm(np.asarray(g.orientation), axis=-1) < 1e-6):
+            raise ValueError(f"{where}.orientation must be a unit quaternion (w, x, y, z)")
 
 
 def validate_planner(planner: Any) -> None:
@@ -172,7 +227,8 @@ def _first_member(problem: Any) -> Any:
     idx = (0,) * len(batch)
     return problem.__class__(problem.robot,
                              jax.tree_util.tree_map(lambda x: x[idx], problem.world),
-                             problem.start[idx], problem.goal[idx])
+                             problem.start[idx],
+                             jax.tree_util.tree_map(lambda x: x[idx], problem.goal))
 
 
 def _one_line(err: BaseException) -> str:
