@@ -3,8 +3,8 @@
 Drawn without a display by MuJoCo's offscreen renderer (``mujoco.Renderer``) through EGL or
 OSMesa. The OpenGL platform is chosen when ``mujoco`` is first imported (``MUJOCO_GL``), and
 a run has imported it long before, so the drawing runs in a child process
-(``render_child.py SPEC.json``, run as a script: it imports only NumPy, matplotlib
-and MuJoCo) with ``MUJOCO_GL`` set, trying ``egl``,
+(``render_child.py SPEC.json``, run as a script: it imports only NumPy, Pillow and
+MuJoCo) with ``MUJOCO_GL`` set, trying ``egl``,
 then ``osmesa``. A failing or crashing renderer never stops a run: ``write_filmstrips``
 returns why the pictures are missing instead.
 

@@ -1,7 +1,8 @@
 """Child process of ``filmstrip.write_filmstrips``: draw filmstrip PNGs with MuJoCo.
 
 Run as a script (``python render_child.py SPEC.json``) with ``MUJOCO_GL`` set to an offscreen
-platform; it imports only NumPy, matplotlib and MuJoCo (not chomp_jax, nor JAX). The spec
+platform; it imports only NumPy, Pillow (a dependency of matplotlib) and MuJoCo (not
+chomp_jax, nor JAX, so it starts quickly). The spec
 file holds ``specs`` (``filmstrip.problem_spec`` dicts), ``paths``, ``width`` and ``height``.
 """
 
@@ -60,23 +61,22 @@ def _add_geoms(mujoco: Any, scn: Any, row: Mapping[str, Any], k: int, radii: Seq
         scn.ngeom += 1
 
 
-_TOP, _LEFT, _GAP = 34, 22, 4  # mosaic margins (pixels): titles above, row labels left
+_TOP, _LEFT, _GAP = 24, 20, 4  # mosaic margins (pixels): title above, row labels left
 
 
 def _render(specs: Sequence[Mapping[str, Any]], paths: Sequence[str], width: int,
             height: int) -> None:
     """Draw every spec to its PNG (runs in the child process, ``MUJOCO_GL`` set).
 
-    The frames are rendered by MuJoCo and tiled into one image; matplotlib only writes the
-    labels (one axes over the whole mosaic, so no per-panel layout work).
+    The frames are rendered by MuJoCo and tiled into one image, labelled with Pillow
+    (matplotlib's own image library; no figure layout work).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import mujoco
+    from PIL import Image, ImageDraw, ImageFont
 
-    bg = np.array([float(v) for v in _BG.split()]) * 255
+    font = ImageFont.load_default(size=13)
+    bold = ImageFont.load_default(size=15)
+    bg = tuple(round(float(v) * 255) for v in _BG.split())
     for spec, path in zip(specs, paths, strict=True):
         model = mujoco.MjModel.from_xml_string(_scene_xml(spec["scene"], width, height))
         data = mujoco.MjData(model)
@@ -90,33 +90,33 @@ def _render(specs: Sequence[Mapping[str, Any]], paths: Sequence[str], width: int
         cols = max(len(r["time"]) for r in rows)
         mosaic = np.empty((_TOP + len(rows) * (height + _GAP), _LEFT + cols * (width + _GAP), 3),
                           np.uint8)
-        mosaic[:] = bg.astype(np.uint8)
-        labels = []
+        mosaic[:] = bg
+        texts = []
         with mujoco.Renderer(model, height, width) as renderer:
             for i, row in enumerate(rows):
                 y = _TOP + i * (height + _GAP)
-                labels.append((_LEFT / 2, y + height / 2, f"{row['label']}: {row['status']}", 90))
                 for k, t in enumerate(row["time"]):
                     renderer.update_scene(data, camera=cam)
                     _add_geoms(mujoco, renderer.scene, row, k, spec["radii"],
                                0.003 * c["distance"])
                     x = _LEFT + k * (width + _GAP)
                     mosaic[y:y + height, x:x + width] = renderer.render()
-                    if i == 0 or row["timed"] != rows[0]["timed"] or \
-                            t != rows[0]["time"][min(k, len(rows[0]["time"]) - 1)]:
-                        text = f"t = {t:.2f} s" if row["timed"] else f"s = {t:.2f}"
-                        labels.append((x + width / 2, y - 3, text, 0))
-        dpi = 100
-        fig = plt.figure(figsize=(mosaic.shape[1] / dpi, mosaic.shape[0] / dpi), dpi=dpi)
-        ax = fig.add_axes((0, 0, 1, 1))
-        ax.imshow(mosaic, interpolation="nearest")
-        ax.set_axis_off()
-        ax.text(_LEFT, 4, spec["problem"], fontsize=9, fontweight="bold", va="top")
-        for x, y, text, rot in labels:
-            ax.text(x, y, text, fontsize=8, rotation=rot, ha="center",
-                    va="center" if rot else "bottom")
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
+                    text = f"t = {t:.2f} s" if row["timed"] else f"s = {t:.2f}"
+                    texts.append((x + 4, y + 3, text))
+        image = Image.fromarray(mosaic)
+        draw = ImageDraw.Draw(image)
+        draw.text((_LEFT, 4), spec["problem"], fill=(0, 0, 0), font=bold)
+        for x, y, text in texts:
+            draw.text((x, y), text, fill=(40, 40, 40), font=font)
+        for i, row in enumerate(rows):  # the row label, written sideways in the left margin
+            label = f"{row['label']}: {row['status']}"
+            box = draw.textbbox((0, 0), label, font=font)
+            strip = Image.new("RGB", (box[2] + 4, _LEFT), bg)
+            ImageDraw.Draw(strip).text((2, 2), label, fill=(0, 0, 0), font=font)
+            strip = strip.rotate(90, expand=True)
+            y = _TOP + i * (height + _GAP) + max(0, (height - strip.height) // 2)
+            image.paste(strip, (0, y))
+        image.save(path)
 
 
 def main(argv: Sequence[str]) -> int:
