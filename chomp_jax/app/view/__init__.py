@@ -50,7 +50,8 @@ def _near(planners: Sequence[Any]) -> float:
 def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, Any]],
                     tables: Mapping[str, np.ndarray] | None, labels: Sequence[str],
                     planners: Sequence[Any] = (), title: str = "",
-                    filmstrips: bool = True, summary: bool = True) -> list[str]:
+                    filmstrips: bool = True, summary: bool = True,
+                    motions: Sequence[Motion] | None = None) -> list[str]:
     """Write ``view/``, ``filmstrips/`` and the "Motion" section of ``summary.md``.
 
     Args:
@@ -64,11 +65,13 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
       title: the page title.
       filmstrips: render the filmstrips.
       summary: append the "Motion" section to ``summary.md``.
+      motions: the records' ``run_motions``, if already computed.
 
     Returns:
       The written paths relative to ``out_dir``: ``view/index.html`` and the filmstrips.
     """
-    motions = run_motions(problems, records, tables or {})
+    if motions is None:
+        motions = run_motions(problems, records, tables or {})
     near = _near(planners)
     index = {name: i for i, name in enumerate(problems.names)}
     worlds = {m.problem: problems.world(index[m.problem]) for m in motions}

@@ -313,8 +313,8 @@
     const ghost = data.motions.find((mo) => state.visible[mo.label]);
     if (state.ghosts && ghost) {  // start and goal are the problem's, shared by the planners
       gl.depthMask(false);
-      drawRobot(ghost, 0, 0, [0.5, 0.5, 0.55], 0.15, false);
-      drawRobot(ghost, ghost.F - 1, 0, [0.5, 0.5, 0.55], 0.15, false);
+      drawRobot(ghost, 0, 0, [0.35, 0.35, 0.4], 0.22, false);
+      drawRobot(ghost, ghost.F - 1, 0, [0.35, 0.35, 0.4], 0.22, false);
       gl.depthMask(true);
     }
     document.getElementById("info").innerHTML = lines.join("<br>");
