@@ -253,6 +253,10 @@ def plan_drake(sets: dict[str, int | None], args: argparse.Namespace) -> dict[st
 
 def worker(args: argparse.Namespace) -> int:
     sets = json.loads(args.worker_sets)
+    if args.worker in ("vamp", "drake"):  # peers get the float64 problems the judge uses
+        import jax
+
+        jax.config.update("jax_enable_x64", True)
     t0, load0 = time.perf_counter(), loadavg()
     if args.worker in ("chomp", "stomp"):
         out = plan_chomp_jax(args.worker, sets)
@@ -520,6 +524,43 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores"
 
 
+def write(out: Path, meta: dict[str, Any], rows: list, verdicts: list, skipped: dict) -> str:
+    """Write ``out`` (JSON) and its ``.md`` tables; return the tables."""
+    order = {p: i for i, p in enumerate(PLANNERS)}
+    rows = sorted(rows, key=lambda r: (list(SETS).index(r["problem_set"]), order[r["planner"]]))
+    md = tables(rows, skipped)
+    out.write_text(
+        json.dumps({"meta": meta, "rows": rows, "problems": verdicts}, indent=1, default=float)
+    )
+    runs = meta["runs"] if "runs" in meta else [meta]
+    head = "\n".join(
+        f"`{m['command']}`, {m['date']}, {m['machine']}, {m['device']}, load at end {m['load_end']}"
+        for m in runs
+    )
+    out.with_suffix(".md").write_text(f"{head}\n{md}\n")
+    return md
+
+
+def merge(paths: list[Path], out: Path) -> int:
+    """Combine earlier outputs (later files win per planner and set) into ``out``."""
+    rows: dict[tuple[str, str], dict] = {}
+    verdicts: dict[tuple[str, str], list] = {}
+    skipped, runs = {}, []
+    for path in paths:
+        d = json.loads(path.read_text())
+        runs += d["meta"].get("runs", [d["meta"]])
+        skipped.update(d["meta"].get("skipped", {}))
+        for r in d["rows"]:
+            key = (r["planner"], r["problem_set"])
+            rows[key] = r
+            verdicts[key] = [v for v in d["problems"] if (v["planner"], v["problem_set"]) == key]
+    meta = {"runs": runs, "skipped": skipped}
+    md = write(out, meta, list(rows.values()), [v for vs in verdicts.values() for v in vs], skipped)
+    print(md)
+    print(f"\nwrote {out} and {out.with_suffix('.md')}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--planners", nargs="*", default=list(PLANNERS), choices=PLANNERS)
@@ -549,9 +590,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--worker", choices=PLANNERS, help=argparse.SUPPRESS)
     ap.add_argument("--worker-sets", help=argparse.SUPPRESS)
     ap.add_argument("--raw", help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--merge",
+        nargs="+",
+        type=Path,
+        metavar="JSON",
+        help="only combine earlier outputs into --out (a later file's planner and set replace "
+        "an earlier one's)",
+    )
     args = ap.parse_args(argv)
     if args.worker:
         return worker(args)
+    if args.merge:
+        return merge(args.merge, args.out)
 
     limits = LIMITS["quick" if args.quick else "default"]
     sets = {s: (None if args.limit == 0 else args.limit or limits[s]) for s in args.sets}
@@ -613,14 +664,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{name}] judged in {time.perf_counter() - t0:.0f} s; load {loadavg()}", flush=True)
     for key, why in skipped.items():
         print(f"SKIPPED {key}: {why}")
-    md = tables(rows, skipped)
     meta = {
         "command": "python benchmarks/peers.py "
         + " ".join(argv if argv is not None else sys.argv[1:]),
         "date": started,
         "wall_s": round(time.perf_counter() - t_start, 1),
         "machine": machine(),
-        "device": "CPU (no GPU lent)",
+        "device": f"{jax.devices()[0].platform}: {jax.devices()[0].device_kind}",
         "load_end": loadavg(),
         "limits_per_scene": sets,
         "resolution": args.resolution,
@@ -636,12 +686,7 @@ def main(argv: list[str] | None = None) -> int:
         },
         "skipped": skipped,
     }
-    args.out.write_text(
-        json.dumps({"meta": meta, "rows": rows, "problems": verdicts}, indent=1, default=float)
-    )
-    args.out.with_suffix(".md").write_text(
-        f"`{meta['command']}`, {started}, {meta['machine']}, {meta['device']}\n{md}\n"
-    )
+    md = write(args.out, meta, rows, verdicts, skipped)
     print(md)
     print(f"\nwrote {args.out} and {args.out.with_suffix('.md')}; {meta['wall_s']:.0f} s")
     return 0
