@@ -75,7 +75,8 @@ def problem_spec(motions: Sequence[Motion], world: Any, labels: Sequence[str], r
         rows.append({"label": m.label, "status": "ok" if m.success else m.status,
                      "timed": m.timed, "time": [float(m.time[i]) for i in idx],
                      "centers": np.asarray(m.centers)[idx].tolist(),
-                     "colours": colours[idx].tolist(), "tips": np.asarray(m.tips).tolist(),
+                     "colours": colours[idx].tolist(),
+                     "tips": np.swapaxes(np.asarray(m.tips), 0, 1).tolist(),  # (K, F, 3)
                      "rgb": list(base)})
     az, el = camera_angles(motions)
     return {"problem": motions[0].problem, "scene": scene_items(world), "rows": rows,
