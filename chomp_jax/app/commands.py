@@ -54,7 +54,9 @@ from chomp_jax.app.output import (
 from chomp_jax.app.progress import Progress
 from chomp_jax.collision import get_backend
 from chomp_jax.data import InputError
-from chomp_jax.problems.mbm import scene_entries
+from chomp_jax.goals.kinds import goal_kind, pose_goals
+from chomp_jax.problems.mbm import default_ee_links, scene_entries
+from chomp_jax.problems.problem import goal_structure
 from chomp_jax.solver import STATUS_NAMES
 from chomp_jax.solver.solve import SEEDING
 from chomp_jax.solver.validate import validate_options, validate_planner, validate_problem
@@ -113,8 +115,18 @@ def load_problems(cfg: Config) -> LoadedProblems:
         robot_path = cfg.robot.path or default_robot_path(cfg.problems.path)
         robot = load_robot_files(robot_path)[0]
         urdf = str(robot_files(robot_path)[0])
+        ee = cfg.robot.ee_link
+        goal_options = dict(
+            goal=cfg.problems.goal, ee_links=(ee,) if isinstance(ee, str) else ee,
+            position_tolerance=cfg.problems.position_tolerance,
+            orientation_tolerance=cfg.problems.orientation_tolerance)
+        if cfg.problems.goal == "pose" and not ee:
+            try:
+                default_ee_links(robot)
+            except ValueError as e:
+                raise ConfigError(str(e), key="robot.ee_link", file=cfg.source) from None
         for folder in scene_folders(cfg.problems.path):
-            for e in scene_entries(folder, robot, limit=cfg.problems.limit):
+            for e in scene_entries(folder, robot, limit=cfg.problems.limit, **goal_options):
                 err = None if e.error is None else str(e.error)
                 entries.append((e.name, e.problem, err, str(e.request)))
     else:
@@ -128,12 +140,20 @@ def load_problems(cfg: Config) -> LoadedProblems:
         robot = problem.robot
         entries.append((problem.name, problem, None, ""))
     valid, index, failures = [], [], {}
+    shape = None  # the goal structure of the first valid problem: one per stacked run
     for i, (_name, problem, err, file) in enumerate(entries):
         if err is None:
             try:
                 validate_problem(problem)
             except ValueError as e:
                 err = str(InputError(str(e), file=file))
+        if err is None:
+            shape = goal_structure(problem.goal) if shape is None else shape
+            if goal_structure(problem.goal) != shape:
+                err = str(InputError(
+                    f"its goal is a {goal_kind(problem.goal)} goal "
+                    f"{_goal_links(problem.goal)}, unlike the run's first problem; one run "
+                    "plans one kind of goal (problems.goal)", file=file))
         if err is None:
             valid.append(problem)
             index.append(i)
@@ -146,6 +166,13 @@ def load_problems(cfg: Config) -> LoadedProblems:
         failures=failures,
         joint_names=tuple(robot.joint_names),
         urdf=urdf)
+
+
+def _goal_links(goal: Any) -> str:
+    """``"of links ['a', 'b']"`` for a pose goal, else ``""``."""
+    if goal_kind(goal) != "pose":
+        return ""
+    return f"of links {[g.link for g in pose_goals(goal)]}"
 
 
 def build_problems(cfg: Config) -> runtime.ProblemSet:

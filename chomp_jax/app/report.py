@@ -116,7 +116,8 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
 
     """
     timed = getattr(result, "timed", None)
-    fields = {k: np.asarray(v) for k, v in result._asdict().items() if k != "timed"}
+    fields = {k: np.asarray(v) for k, v in result._asdict().items()
+              if k != "timed" and v is not None}
     n = len(problem_names)
     records = []
     for i in range(n):
@@ -143,6 +144,10 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
             rec["seeds_success"] = [bool(s) for s in fields["seeds_success"][i]]
         if "global_seeded" in fields:
             rec["global_seeded"] = bool(fields["global_seeded"][i])
+        for k in GOAL_KEYS:
+            if k in fields:
+                v = fields[k][i]
+                rec[k] = int(v) if k == "goal_index" else _float(v)
         rec["cost_history"] = _floats(fields["cost_history"][i])
         if timed is not None:
             rec.update(timing_fields(timed, i))
@@ -152,6 +157,11 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
         records.append(rec)
     return records
 
+
+GOAL_KEYS = ("goal_index", "position_error", "orientation_error")
+"""Keys of a record whose goal is a goal set (``goal_index``) or a pose (all three): which
+goal (IK slot) the trajectory ends at, and the final link pose's errors (m, rad) by forward
+kinematics (the largest over the goal's links)."""
 
 TIMING_KEYS = ("duration_s", "timing_status", "time_scale", "peak_velocity_ratio",
                "peak_acceleration_ratio", "peak_jerk_ratio")
@@ -366,6 +376,48 @@ def timing_summary(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]
     return rows
 
 
+def pose_summary(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Pose-goal errors per (planner label, scene), plus an ``all`` row per planner.
+
+    Over the records with a ``position_error`` (pose goals): ``solved`` counts the
+    successes; the medians and maxima are over the successes.
+
+    Args:
+      records: ``results.jsonl`` records.
+
+    Returns:
+      Rows with ``planner``, ``scene``, ``n``, ``solved``, ``median_position_error``,
+      ``max_position_error``, ``median_orientation_error``, ``max_orientation_error``;
+      empty when no record has a pose goal.
+    """
+    if not any(r.get("position_error") is not None for r in records):
+        return []
+    rows = []
+    for label, scene, recs in _by_label_and_scene(records):
+        good = [r for r in recs if r["success"] and r.get("position_error") is not None]
+        pe = [r["position_error"] for r in good]
+        oe = [r["orientation_error"] for r in good]
+        rows.append({
+            "planner": label, "scene": scene, "n": len(recs), "solved": len(good),
+            "median_position_error": _median(pe), "max_position_error": max(pe, default=None),
+            "median_orientation_error": _median(oe),
+            "max_orientation_error": max(oe, default=None),
+        })
+    return rows
+
+
+POSE_COLUMNS = (
+    ("planner", "planner", "{}"),
+    ("scene", "scene", "{}"),
+    ("n", "n", "{}"),
+    ("solved", "solved", "{}"),
+    ("median_position_error", "median position error (m)", "{:.3g}"),
+    ("max_position_error", "max position error (m)", "{:.3g}"),
+    ("median_orientation_error", "median orientation error (rad)", "{:.3g}"),
+    ("max_orientation_error", "max orientation error (rad)", "{:.3g}"),
+)
+"""Columns of the pose-goal table of ``summary.md`` (``pose_summary`` rows)."""
+
 TIMING_COLUMNS = (
     ("planner", "planner", "{}"),
     ("scene", "scene", "{}"),
@@ -493,7 +545,8 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], *, title: str,
 
     Returns:
       The Markdown text; with timed records (``timing_summary``) a section
-      ``## Motion time`` follows the notes.
+      ``## Motion time`` follows the notes, with pose goals (``pose_summary``) a section
+      ``## Pose goals``.
     """
     parts = [f"# {title}", ""]
     if banner:
@@ -507,6 +560,12 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], *, title: str,
                   "- Medians over the results that passed the fine check and were timed "
                   "`ok` (the trajectories of `trajectories.npz`); peak jerk / limit is the "
                   "largest joint's (0: jerk unbounded)."]
+    pose_rows = pose_summary(records) if records is not None else []
+    if pose_rows:
+        parts += ["", "## Pose goals", "", format_table(pose_rows, POSE_COLUMNS,
+                                                        markdown=True), "",
+                  "- Errors of the returned trajectory's last waypoint by forward kinematics "
+                  "(the largest over the goal's links), over the successes."]
     if records is not None:
         counts, statuses = status_breakdown(records, status_names)
         cols = [("planner", "planner", "{}"), ("scene", "scene", "{}"), ("n", "n", "{}")]

@@ -6,14 +6,23 @@ radius]``; ``sphere``: ``[radius]``) with one pose each in ``primitive_poses`` (
 orientation as quaternion x, y, z, w), optionally relative to an object-level ``pose``.
 A request file (``requestNNNN.yaml``) holds ``start_state.joint_state`` (names and
 positions; joints the robot lacks, e.g. fingers, are ignored) and
-``goal_constraints[0].joint_constraints`` (one position per joint name).
+``goal_constraints[0].joint_constraints`` (one position per joint name), or a pose goal as
+MoveIt writes one: ``goal_constraints[0].position_constraints`` (``link_name``,
+``target_point_offset``, ``constraint_region`` with a sphere or box primitive and its pose)
+and ``orientation_constraints`` (``link_name``, ``orientation`` x, y, z, w, the
+``absolute_{x,y,z}_axis_tolerance``), in the planning (world) frame. A sphere region's
+radius is the position tolerance, a box's smallest half side (the largest ball inside it);
+the orientation tolerance is the smallest of the three axis tolerances. Both are
+conservative readings of MoveIt's regions. ``goal="pose"`` turns a joint goal into the
+pose of the end-effector link(s) there (forward kinematics).
 
 Errors in the files are ``chomp_jax.data.InputError`` (a ``ValueError``) naming the file,
 the object or field and what is wrong; ``scene_entries`` keeps a bad pair with its error
 instead of raising, so one bad problem does not stop the others.
 
 Not used: the scene's ``allowed_collision_matrix`` (self-collision pairs come from the
-robot's SRDF), planner settings, tolerances of the joint constraints.
+robot's SRDF), planner settings, tolerances of the joint constraints, the constraints'
+``weight`` and ``header.frame_id`` (poses are read in the world frame).
 """
 
 from __future__ import annotations
@@ -31,12 +40,19 @@ import yaml
 from chomp_jax.data import InputError
 from chomp_jax.geometry.build import make_world, pad_worlds, quat_to_rot
 from chomp_jax.geometry.world import World
+from chomp_jax.goals.pose import PoseGoal, pose_goal_from_q
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.base import Robot
+from chomp_jax.robots.frames import link_names
+from chomp_jax.robots.robot_model import robot_model_of
+from chomp_jax.robots.srdf import end_effector_links
 
 __all__ = [
+    "GOAL_MODES",
+    "default_ee_links",
     "load_problem",
     "load_request",
+    "request_pose_goal",
     "load_scene",
     "load_scene_folder",
     "pad_problems",
@@ -227,17 +243,20 @@ def _joint_map(names: Any, positions: Any, file: Any, where: str) -> dict[str, f
 
 
 def load_request(
-    path: str | Path | Mapping[str, Any], joint_names: Sequence[str]
-) -> tuple[np.ndarray, np.ndarray]:
+    path: str | Path | Mapping[str, Any], joint_names: Sequence[str], *,
+    file: str | Path | None = None, need_goal: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Start and goal configurations of a MoveIt motion-plan request.
 
     Args:
       path: ``requestNNNN.yaml`` (or its parsed mapping).
       joint_names: (dof,) the robot's joint names, in configuration order.
+      file: the file a parsed mapping came from (named in errors).
+      need_goal: False: the goal's joint constraints are not read (a pose goal).
 
     Returns:
-      ``(start, goal)``: (dof,) float64 arrays in the order of ``joint_names``; joints of
-      the request that the robot lacks are ignored.
+      ``(start, goal)``: (dof,) float64 arrays in the order of ``joint_names`` (goal None
+      without ``need_goal``); joints of the request that the robot lacks are ignored.
 
     Raises:
       InputError: (a ``ValueError``) naming the file and the field: a robot joint missing
@@ -245,7 +264,7 @@ def load_request(
         constraints.
 
     """
-    file = None if isinstance(path, Mapping) else str(path)
+    file = str(file) if file is not None else None if isinstance(path, Mapping) else str(path)
     req = path if isinstance(path, Mapping) else _load_yaml(path)
     start_state = req.get("start_state") or {}
     js = (start_state.get("joint_state") if isinstance(start_state, Mapping) else None) or {}
@@ -253,6 +272,12 @@ def load_request(
         raise InputError("expected a mapping", file=file, where="start_state.joint_state")
     start_map = _joint_map(list(js.get("name") or []), list(js.get("position") or []), file,
                            "start_state.joint_state")
+    if not need_goal:
+        missing_s = [n for n in joint_names if n not in start_map]
+        if missing_s:
+            raise InputError(f"lacks robot joint(s) {missing_s}", file=file,
+                             where="start_state.joint_state")
+        return np.array([start_map[n] for n in joint_names], dtype=np.float64), None
     goals = req.get("goal_constraints") or []
     if not isinstance(goals, list) or not goals or not isinstance(goals[0], Mapping):
         raise InputError("no goal constraints", file=file, where="goal_constraints")
@@ -277,9 +302,124 @@ def load_request(
     return start, goal
 
 
+GOAL_MODES = ("joint", "pose")
+"""Values of ``goal`` in ``load_problem`` / ``scene_entries``."""
+
+
+def _vector(value: Any, keys: str, file: Any, where: str) -> np.ndarray:
+    """A vector given as a list or as a mapping with ``keys`` (MoveIt's ``{x: .., y: ..}``)."""
+    if isinstance(value, Mapping):
+        missing = [k for k in keys if k not in value]
+        if missing:
+            raise InputError(f"lacks {missing}", file=file, where=where)
+        value = [value[k] for k in keys]
+    return _numbers(value, len(keys), file, where)
+
+
+def request_pose_goal(
+    path: str | Path | Mapping[str, Any], dtype: Any = None
+) -> tuple[PoseGoal, ...] | None:
+    """The pose goal(s) of a request's ``position_constraints`` / ``orientation_constraints``.
+
+    Args:
+      path: ``requestNNNN.yaml`` (or its parsed mapping).
+      dtype: float dtype (default JAX's default float).
+
+    Returns:
+      One ``PoseGoal`` per constrained link (file order), or None when the first goal
+      constraint has neither kind.
+
+    Raises:
+      InputError: a malformed constraint (the message names the file and the field).
+    """
+    file = None if isinstance(path, Mapping) else str(path)
+    req = path if isinstance(path, Mapping) else _load_yaml(path)
+    goals = req.get("goal_constraints") or []
+    if not isinstance(goals, list) or not goals or not isinstance(goals[0], Mapping):
+        return None
+    g0 = goals[0]
+    links: dict[str, dict[str, Any]] = {}
+    for i, c in enumerate(g0.get("position_constraints") or []):
+        where = f"goal_constraints[0].position_constraints[{i}]"
+        if not isinstance(c, Mapping) or "link_name" not in c:
+            raise InputError("expected a mapping with 'link_name'", file=file, where=where)
+        region = c.get("constraint_region") or {}
+        prims = region.get("primitives") or [] if isinstance(region, Mapping) else []
+        poses = region.get("primitive_poses") or [] if isinstance(region, Mapping) else []
+        if not prims or not poses or not isinstance(prims[0], Mapping) or not isinstance(
+                poses[0], Mapping):
+            raise InputError("needs constraint_region.primitives[0] and primitive_poses[0]",
+                             file=file, where=where)
+        kind = prims[0].get("type")
+        dims = _numbers(prims[0].get("dimensions"), None, file,
+                        f"{where}.constraint_region.primitives[0].dimensions")
+        if kind in (2, "sphere", "SPHERE") and dims.size >= 1:
+            tol = float(dims[0])
+        elif kind in (1, "box", "BOX") and dims.size == 3:
+            tol = float(np.min(dims)) / 2.0
+        else:
+            raise InputError(f"region type {kind!r} with dimensions {dims.tolist()}: expected "
+                             "a sphere (type 2, [radius]) or a box (type 1, [x, y, z])",
+                             file=file, where=f"{where}.constraint_region.primitives[0]")
+        if not tol > 0:
+            raise InputError(f"position tolerance must be > 0, got {tol}", file=file,
+                             where=f"{where}.constraint_region.primitives[0].dimensions")
+        entry = links.setdefault(str(c["link_name"]), {})
+        entry["position"] = _vector(poses[0].get("position"), "xyz", file,
+                                    f"{where}.constraint_region.primitive_poses[0].position")
+        entry["position_tolerance"] = tol
+        off = c.get("target_point_offset")
+        entry["offset"] = (None if off is None else
+                           _vector(off, "xyz", file, f"{where}.target_point_offset"))
+    for i, c in enumerate(g0.get("orientation_constraints") or []):
+        where = f"goal_constraints[0].orientation_constraints[{i}]"
+        if not isinstance(c, Mapping) or "link_name" not in c or "orientation" not in c:
+            raise InputError("expected a mapping with 'link_name' and 'orientation'",
+                             file=file, where=where)
+        quat = _vector(c["orientation"], "xyzw", file, f"{where}.orientation")
+        if np.linalg.norm(quat) < 1e-9:
+            raise InputError("zero quaternion", file=file, where=f"{where}.orientation")
+        tols = [_number(c.get(f"absolute_{a}_axis_tolerance", np.pi), file,
+                        f"{where}.absolute_{a}_axis_tolerance") for a in "xyz"]
+        if not min(tols) > 0:
+            raise InputError(f"axis tolerances must be > 0, got {tols}", file=file, where=where)
+        entry = links.setdefault(str(c["link_name"]), {})
+        entry["quat_xyzw"] = quat
+        entry["orientation_tolerance"] = min(tols)
+    if not links:
+        return None
+    out = []
+    for link, e in links.items():
+        if "position" not in e:
+            raise InputError(f"link {link!r} has an orientation constraint but no position "
+                             "constraint", file=file, where="goal_constraints[0]")
+        quat = e.get("quat_xyzw")
+        out.append(PoseGoal.make(
+            link, e["position"],
+            None if quat is None else np.concatenate([quat[3:], quat[:3]]),
+            position_tolerance=e["position_tolerance"],
+            orientation_tolerance=e.get("orientation_tolerance", np.pi),
+            offset=e["offset"], dtype=dtype))
+    return tuple(out)
+
+
+def default_ee_links(robot: Robot) -> tuple[str, ...]:
+    """The end-effector links of a robot from its SRDF (``robots.srdf.end_effector_links``).
+
+    Raises:
+      ValueError: the robot has no SRDF end effector (name the links, ``robot.ee_link``).
+    """
+    links = end_effector_links(robot_model_of(robot).srdf_path)
+    if not links:
+        raise ValueError(f"robot {robot.name!r}: its SRDF names no end_effector; name the "
+                         "goal link(s) (config key robot.ee_link)")
+    return links
+
+
 def load_problem(
     scene: str | Path, request: str | Path, robot: Robot, name: str = "problem",
-    dtype: Any = None,
+    dtype: Any = None, *, goal: str = "joint", ee_links: Sequence[str] | None = None,
+    position_tolerance: float = 1e-3, orientation_tolerance: float = 1e-2,
 ) -> Problem:
     """One MotionBenchMaker problem.
 
@@ -289,24 +429,59 @@ def load_problem(
       robot: the robot (its ``joint_names`` order the configuration).
       name: problem name.
       dtype: float dtype of world, start and goal (default JAX's default float).
+      goal: ``"joint"``: the request's joint goal; ``"pose"``: the pose of ``ee_links``
+        at the request's joint goal (a ``PoseGoal``, or a tuple for several links). A
+        request with pose constraints and no joint constraints gives its own pose goal
+        (``request_pose_goal``) in either mode, and in ``"pose"`` mode its pose
+        constraints win over its joint constraints.
+      ee_links: links of ``goal="pose"`` (default ``default_ee_links``).
+      position_tolerance: metres, of the poses made by forward kinematics.
+      orientation_tolerance: radians, likewise.
 
     Returns:
       ``Problem(robot, world, start, goal, name)`` with an unpadded world.
 
     Raises:
-      InputError: a malformed scene or request file (the message names it).
+      InputError: a malformed scene or request file (the message names it), or a goal
+        link the robot lacks.
 
     """
+    if goal not in GOAL_MODES:
+        raise ValueError(f"goal must be one of {GOAL_MODES}, got {goal!r}")
     world = load_scene(scene, dtype=dtype)
-    start, goal = load_request(request, robot.joint_names)
     dt = world.boxes.center.dtype
+    req = _load_yaml(request)
+    pose = request_pose_goal(req, dtype=dt)
+    g0 = (req.get("goal_constraints") or [{}])[0]
+    has_joint = isinstance(g0, Mapping) and bool(g0.get("joint_constraints"))
+    known = link_names(robot) if goal == "pose" or pose is not None else ()
+    if pose is not None and (goal == "pose" or not has_joint):
+        start, _ = load_request(req, robot.joint_names, file=request, need_goal=False)
+        for g in pose:
+            if g.link not in known:
+                raise InputError(f"link {g.link!r} is not a link of robot {robot.name!r}",
+                                 file=request, where="goal_constraints[0]")
+        target: Any = pose[0] if len(pose) == 1 else pose
+    else:
+        start, q_goal = load_request(req, robot.joint_names, file=request)
+        target = jnp.asarray(q_goal, dt)
+        if goal == "pose":
+            links = tuple(ee_links) if ee_links else default_ee_links(robot)
+            bad = [link for link in links if link not in known]
+            if bad:
+                raise InputError(f"goal link(s) {bad} are not links of robot {robot.name!r} "
+                                 f"(robot.ee_link)", file=request)
+            poses = tuple(pose_goal_from_q(robot, link, target, None, position_tolerance,
+                                           orientation_tolerance) for link in links)
+            target = poses[0] if len(poses) == 1 else poses
     return Problem(
         robot=robot,
         world=world,
         start=jnp.asarray(start, dt),
-        goal=jnp.asarray(goal, dt),
+        goal=target,
         name=name,
     )
+
 
 
 @dataclass(frozen=True)
@@ -333,7 +508,8 @@ _SCENE_RE = re.compile(r"scene(\d+)\.yaml$")
 
 
 def scene_entries(
-    path: str | Path, robot: Robot, limit: int | None = None, dtype: Any = None
+    path: str | Path, robot: Robot, limit: int | None = None, dtype: Any = None,
+    **goal_options: Any,
 ) -> list[ProblemFiles]:
     """Every (scene, request) pair of a scene folder; a bad pair is kept with its error.
 
@@ -342,6 +518,8 @@ def scene_entries(
       robot: the robot.
       limit: only the first ``limit`` pairs (by number).
       dtype: float dtype (default JAX's default float).
+      **goal_options: ``goal``, ``ee_links``, ``position_tolerance``,
+        ``orientation_tolerance`` of ``load_problem``.
 
     Returns:
       One ``ProblemFiles`` per scene file, sorted by number; a missing request file or a
@@ -369,7 +547,7 @@ def scene_entries(
             entries.append(ProblemFiles(name, scene, request, None, err))
             continue
         try:
-            problem = load_problem(scene, request, robot, name, dtype)
+            problem = load_problem(scene, request, robot, name, dtype, **goal_options)
         except InputError as e:
             entries.append(ProblemFiles(name, scene, request, None, e))
             continue

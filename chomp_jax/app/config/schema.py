@@ -76,6 +76,19 @@ class ProblemsConfig:
         "Keyword arguments of the built-in problem factory (`chomp_jax.problems.builtin`), "
         "checked against its signature.",
     )
+    goal: Literal["joint", "pose"] = _field(
+        "joint",
+        "`mbm`: `joint` plans to each request's joint goal; `pose` plans to the pose of "
+        "`robot.ee_link` at that joint goal (forward kinematics; a goal of several poses "
+        "for several links), never seeing the joint goal. A request whose goal has only "
+        "MoveIt `position_constraints`/`orientation_constraints` is a pose goal either way.",
+    )
+    position_tolerance: float = _field(
+        1e-3, "`goal: pose`: largest distance (m) of the link from its goal position.",
+        positive=True)
+    orientation_tolerance: float = _field(
+        1e-2, "`goal: pose`: largest rotation angle (rad) of the link from its goal "
+        "orientation.", positive=True)
 
 
 @dataclass(frozen=True)
@@ -87,6 +100,11 @@ class RobotConfig:
         "`mbm`: robot folder (or URDF file); null: the folder that holds the scene folders. "
         "Relative to the config file.",
         path=True,
+    )
+    ee_link: str | tuple[str, ...] | None = _field(
+        None,
+        "`problems.goal: pose`: the link (or links, e.g. both hands) whose pose is the goal; "
+        "null: the first link of each SRDF `end_effector` group.",
     )
 
 
