@@ -1,9 +1,9 @@
 """PNG plots of runs and sweeps (matplotlib, Agg backend, no display needed).
 
-* ``plot_convergence``: cost against iteration per planner (median over problems, with the
-  25-75 % band).
+* ``plot_convergence``: cost against iteration, one panel per planner (each planner's own
+  objective: median over problems, with the 25-75 % band labelled).
 * ``plot_trajectories_2d``: 2-D problems: the obstacles in the plane z = 0 and every planner's
-  trajectory over them.
+  trajectory over them (the legend below each panel).
 * ``plot_clearance``: arms: the smallest signed distance (world or self) at every waypoint.
 * ``plot_heatmap``: a 2-D sweep grid: success rate and median cost per combination.
 * ``plot_timing``: arms with timing: position, velocity and acceleration against time of a
@@ -42,7 +42,10 @@ def _by_label(records: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[st
 
 
 def plot_convergence(records: Sequence[Mapping[str, Any]], path: str) -> str:
-    """Cost vs iteration per planner (median and inter-quartile band over problems).
+    """Cost vs iteration, one panel per planner (median and inter-quartile band over problems).
+
+    Each planner's cost is its own objective (weights and terms differ between planners), so
+    each has its own panel and y axis rather than one shared axis.
 
     Args:
       records: ``results.jsonl`` records with ``cost_history`` (num_iterations floats).
@@ -52,31 +55,42 @@ def plot_convergence(records: Sequence[Mapping[str, Any]], path: str) -> str:
       ``path``.
 
     """
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    positive = True
-    for label, recs in _by_label(records).items():
-        hist = np.array([[np.nan if c is None else c for c in r["cost_history"]] for r in recs],
-                        dtype=np.float64)
-        if hist.size == 0:
-            continue
+    groups = [(label, recs) for label, recs in _by_label(records).items()
+              if any(r.get("cost_history") for r in recs)][:_MAX_PANELS]
+    n = max(len(groups), 1)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows), squeeze=False)
+    for ax in axes.flat[len(groups):]:
+        ax.set_visible(False)
+    if not groups:
+        axes[0, 0].set_visible(True)
+        axes[0, 0].text(0.5, 0.5, "no cost history recorded", ha="center", va="center")
+    for k, (ax, (label, recs)) in enumerate(zip(axes.flat, groups, strict=False)):
+        hist = np.array([[np.nan if c is None else c for c in r["cost_history"]] for r in recs
+                         if r.get("cost_history")], dtype=np.float64)
         it = np.arange(1, hist.shape[1] + 1)
         with np.errstate(all="ignore"):
             med = np.nanmedian(hist, axis=0)
             lo, hi = np.nanpercentile(hist, [25, 75], axis=0)
-        (line,) = ax.plot(it, med, label=f"{label} (n={len(recs)})")
-        if len(recs) > 1:
-            ax.fill_between(it, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
-        positive &= bool(np.all(hist[np.isfinite(hist)] > 0))
-    if positive:
-        ax.set_yscale("log")
-    used = max((int(r.get("iterations", 0)) for r in records), default=0)
-    if used > 0:
-        ax.set_xlim(0, used + 1)
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("cost of the returned seed")
-    ax.set_title("Convergence")
-    ax.legend()
-    ax.grid(alpha=0.3)
+        color = f"C{k}"
+        m = hist.shape[0]
+        if m > 1:
+            ax.fill_between(it, lo, hi, color=color, alpha=0.2, linewidth=0,
+                            label="25–75 % of problems")
+        ax.plot(it, med, color=color,
+                label=f"median of {m} problems" if m > 1 else "the problem's cost")
+        finite = hist[np.isfinite(hist)]
+        if finite.size and np.all(finite > 0):
+            ax.set_yscale("log")
+        used = max((int(r.get("iterations", 0)) for r in recs), default=0)
+        if used > 0:
+            ax.set_xlim(0, used + 1)
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("cost of the returned seed\n(this planner's objective)", fontsize=8)
+        ax.set_title(label)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
     return _save(fig, path)
 
 
@@ -119,7 +133,7 @@ def plot_trajectories_2d(records: Sequence[Mapping[str, Any]], worlds: Mapping[s
     """
     problems = list(dict.fromkeys(r["problem"] for r in records))[:_MAX_PANELS]
     n = len(problems)
-    fig, axes = plt.subplots(1, n, figsize=(4.8 * n, 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(4.8 * n, 5.0), squeeze=False)
     labels = list(_by_label(records))
     colors = {lab: f"C{i}" for i, lab in enumerate(labels)}
     for ax, name in zip(axes[0], problems, strict=True):
@@ -137,7 +151,8 @@ def plot_trajectories_2d(records: Sequence[Mapping[str, Any]], worlds: Mapping[s
         ax.autoscale_view()
         ax.set_title(name)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower center")
+        # Below the axes, where it cannot cover a path.
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), frameon=False)
     return _save(fig, path)
 
 
@@ -236,9 +251,39 @@ def plot_heatmap(keys: Sequence[str], values: Sequence[Sequence[float]],
     return _save(fig, path)
 
 
+def _world_extent_2d(world: Any) -> np.ndarray:
+    """(2, 2) [[xmin, ymin], [xmax, ymax]] of the obstacles drawn by ``_draw_world_2d``."""
+    pts = []
+    sph = world.spheres
+    for c, r, m in zip(np.asarray(sph.center), np.asarray(sph.radius), np.asarray(sph.mask),
+                       strict=True):
+        if m and abs(c[2]) < r:
+            rr = float(np.sqrt(r * r - c[2] ** 2))
+            pts += [c[:2] - rr, c[:2] + rr]
+    box = world.boxes
+    for c, rot, h, m in zip(np.asarray(box.center), np.asarray(box.rot), np.asarray(box.half),
+                            np.asarray(box.mask), strict=True):
+        if m:
+            corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * h[:2]
+            pts += list(c[:2] + corners @ rot[:2, :2].T)
+    cyl = world.cylinders
+    for c, rot, r, m in zip(np.asarray(cyl.center), np.asarray(cyl.rot), np.asarray(cyl.radius),
+                            np.asarray(cyl.mask), strict=True):
+        if m and abs(rot[2, 2]) > 0.999:
+            pts += [c[:2] - r, c[:2] + r]
+    if not pts:
+        return np.array([[np.inf, np.inf], [-np.inf, -np.inf]])
+    pts = np.asarray(pts, np.float64)
+    return np.stack([pts.min(0), pts.max(0)])
+
+
 def plot_arm_2d(records: Sequence[Mapping[str, Any]], worlds: Mapping[str, Any],
                 centers: Mapping[tuple[str, str], Any], path: str, snapshots: int = 8) -> str:
     """Snapshots of a planar arm along its trajectory, one panel per (problem, planner).
+
+    The snapshots' colour is the path parameter (colour bar: 0 at the start, 1 at the goal);
+    the panels share limits fitted to the arm and the obstacles, and the figure's height
+    follows their aspect ratio (no empty margins).
 
     Args:
       records: ``results.jsonl`` records.
@@ -251,27 +296,48 @@ def plot_arm_2d(records: Sequence[Mapping[str, Any]], worlds: Mapping[str, Any],
     Returns:
       ``path``.
     """
+    from matplotlib.cm import ScalarMappable
+
     panels = [r for r in records if (r["problem"], r.get("label", r["planner"])) in centers]
     panels = panels[:_MAX_PANELS]
-    n = len(panels)
-    fig, axes = plt.subplots(1, n, figsize=(4.8 * n, 4.6), squeeze=False)
-    for ax, r in zip(axes[0], panels, strict=True):
+    n = max(len(panels), 1)
+    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+    for r in panels:
+        c = np.asarray(centers[(r["problem"], r.get("label", r["planner"]))])[..., :2]
+        ext = _world_extent_2d(worlds[r["problem"]])
+        lo = np.minimum(lo, np.minimum(c.reshape(-1, 2).min(0), ext[0]))
+        hi = np.maximum(hi, np.maximum(c.reshape(-1, 2).max(0), ext[1]))
+    if not np.all(np.isfinite(lo)):
+        lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    pad = 0.05 * max(float(np.max(hi - lo)), 1e-6)
+    lo, hi = lo - pad, hi + pad
+    width = 4.2
+    height = float(np.clip(width * (hi[1] - lo[1]) / max(hi[0] - lo[0], 1e-9), 1.6, 6.0))
+    fig, axes = plt.subplots(1, n, figsize=(width * n + 1.0, height + 0.7), squeeze=False,
+                             layout="constrained")
+    cmap = plt.get_cmap("viridis")
+    for ax, r in zip(axes[0], panels, strict=False):
         lab = r.get("label", r["planner"])
         c = np.asarray(centers[(r["problem"], lab)])
         _draw_world_2d(ax, worlds[r["problem"]])
         idx = np.unique(np.linspace(0, c.shape[0] - 1, snapshots).round().astype(int))
-        cmap = plt.get_cmap("viridis")
-        for k, t in enumerate(idx):
+        for t in idx:
             ax.plot(c[t, :, 0], c[t, :, 1], "-o", ms=2, lw=1.2,
-                    color=cmap(k / max(len(idx) - 1, 1)), zorder=3)
+                    color=cmap(t / max(c.shape[0] - 1, 1)), zorder=3)
         ax.plot(c[:, -1, 0], c[:, -1, 1], "k:", lw=1, zorder=2, label="tip path")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
-        ax.autoscale_view()
         ax.set_title(f"{r['problem']} / {lab}: {'ok' if r['success'] else r['status']}",
                      fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    return _save(fig, path)
+    if panels:
+        fig.colorbar(ScalarMappable(Normalize(0.0, 1.0), cmap), ax=axes[0].tolist(),
+                     label="path parameter (start 0, goal 1)", shrink=0.9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot_timing(items: Sequence[tuple[str, Any]], joint_names: Sequence[str],
