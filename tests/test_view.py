@@ -68,7 +68,7 @@ def run(tmp_path_factory):
     (out / "summary.md").write_text("# summary\n")
     motions = view.run_motions(problems, records)
     written = view.write_run_views(str(out), problems, records, None, ["line", "bent"],
-                                   title="test view", motions=motions)
+                                   title="test view", motions=motions, filmstrips=True)
     return {"dir": out, "written": written, "problems": problems, "records": records,
             "robot": robot, "motions": motions}
 
@@ -142,6 +142,20 @@ def test_view_command_prints_the_page_and_checks_the_problem(run, capsys):
     assert cli.main(["view", str(run["dir"]), "--no-open", "--problem", "box/9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "box/9" in err[0] and "box/0001" in err[0]
+
+
+@pytest.mark.skipif(os.environ.get("CHOMP_JAX_SKIP_BROWSER") == "1",
+                    reason="CHOMP_JAX_SKIP_BROWSER=1")
+def test_view_screenshot(run, tmp_path, capsys):
+    """`chomp-jax view --screenshot`: headless Chromium's picture of the page, halfway."""
+    png = tmp_path / "view.png"
+    assert cli.main(["view", str(run["dir"]), "--problem", "box/0001", "--at", "0.5",
+                     "--screenshot", str(png)]) == 0
+    _artifact(png)
+    img = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    canvas = img[:, 320:]  # right of the side panel
+    coloured = (canvas.max(-1) - canvas.min(-1)) > 80  # the arm's spheres; obstacles are grey
+    assert coloured.mean() > 0.005
 
 
 def test_server_serves_only_the_run_folder(run, tmp_path):

@@ -12,10 +12,10 @@ Commands:
   * ``chomp-jax robot FOLDER [--scene DIR ...] [--out PNG] [--json]``: print what was loaded
     for a robot folder or URDF (joints, limits, spheres, self pairs checked and skipped,
     warnings; ``app.robot_info``) and write a picture of its sphere model.
-  * ``chomp-jax view RUN_DIR [--problem ID] [--serve [--host H] [--port P]]``: open the
-    run's 3-D viewer (``view/index.html``, written by every arm run; built from the run's
-    files if missing) in the browser, or serve the run folder on 127.0.0.1
-    (``app.view_command``).
+  * ``chomp-jax view RUN_DIR [--problem ID] [--serve [--host H] [--port P]]
+    [--screenshot PNG [--at F]]``: open the run's 3-D viewer (``view/index.html``, written by
+    every arm run; built from the run's files if missing) in the browser, serve the run
+    folder on 127.0.0.1, or save a picture of it (``app.view_command``).
   * ``chomp-jax export RUN_DIR --format moveit|csv|npz [--out DIR]``: write every timed
     trajectory of ``RUN_DIR/trajectories.npz`` (a run with ``timing.enabled``) as a MoveIt
     ``RobotTrajectory`` YAML, a CSV or an npz file (``app.trajectories.export_run``).
@@ -128,6 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only print the address, do not start a browser")
     p.add_argument("--rebuild", action="store_true",
                    help="write view/ again from the run's files (config.yaml, results.jsonl)")
+    p.add_argument("--at", type=float, default=None, metavar="FRACTION",
+                   help="show the motion at this fraction of its duration (0 to 1)")
+    p.add_argument("--screenshot", default=None, metavar="PNG",
+                   help="save a picture of the page (headless Chromium) instead of opening it")
     p.add_argument("--debug", action="store_true",
                    help="show the Python traceback of an input error")
     return parser
@@ -234,7 +238,8 @@ def _view(args: argparse.Namespace) -> int:
 
     try:
         return view_command(args.run_dir, args.problem, serve=args.serve, host=args.host,
-                            port=args.port, open_browser=args.open_browser, force=args.rebuild)
+                            port=args.port, open_browser=args.open_browser, force=args.rebuild,
+                            png=args.screenshot, at=args.at)
     except INPUT_ERRORS as e:
         if args.debug:
             raise

@@ -6,7 +6,8 @@ folder's ``config.yaml``, ``results.jsonl`` and ``trajectories.npz`` (the proble
 loaded again from the config's files; nothing is solved). The page works from disk, so by
 default its ``file://`` address is opened in the default browser (and printed); ``--serve``
 serves the run folder, and only it, over HTTP on 127.0.0.1 (another address only when given
-with ``--host``) until Ctrl-C.
+with ``--host``) until Ctrl-C; ``--screenshot PNG`` saves a picture of the page (headless
+Chromium, ``--at`` a fraction of the motion).
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ import functools
 import http.server
 import json
 import os
+import shutil
+import subprocess
 import sys
+import tempfile
 import urllib.parse
 import webbrowser
 from pathlib import Path
@@ -75,6 +79,43 @@ def make_server(run_dir: str, host: str = "127.0.0.1", port: int = 0
     return http.server.ThreadingHTTPServer((host, port), handler)
 
 
+def chromium() -> str:
+    """The Chromium (or Chrome) executable: ``$CHOMP_JAX_CHROMIUM``, else the first on PATH.
+
+    Raises:
+      OutputError: none found.
+    """
+    given = os.environ.get("CHOMP_JAX_CHROMIUM")
+    for name in ([given] if given else ["chromium", "chromium-browser", "google-chrome"]):
+        path = shutil.which(name)
+        if path:
+            return path
+    raise OutputError("no Chromium found for --screenshot: install Debian's `chromium` (or "
+                      "set CHOMP_JAX_CHROMIUM to a Chrome or Chromium executable)")
+
+
+def screenshot(url: str, png: str, width: int = 1280, height: int = 800,
+               timeout: float = 120.0) -> None:
+    """Save a picture of the viewer page with headless Chromium (software WebGL, no network).
+
+    Raises:
+      OutputError: no Chromium, or it wrote no picture (its last line of output).
+    """
+    with tempfile.TemporaryDirectory() as profile:
+        cmd = [chromium(), "--headless", "--no-sandbox", "--use-angle=swiftshader",
+               "--enable-unsafe-swiftshader", "--disable-background-networking",
+               "--disable-component-update", "--no-first-run", "--hide-scrollbars",
+               f"--user-data-dir={profile}", f"--window-size={width},{height}",
+               "--virtual-time-budget=10000", f"--screenshot={os.path.abspath(png)}", url]
+        try:
+            out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise OutputError(f"--screenshot: Chromium took more than {timeout:.0f} s") from None
+    if out.returncode != 0 or not os.path.isfile(png):
+        last = (out.stderr.strip().splitlines() or [f"exit status {out.returncode}"])[-1]
+        raise OutputError(f"--screenshot {png}: Chromium failed: {last}")
+
+
 def _problems(index: str) -> list[str]:
     with open(os.path.join(os.path.dirname(index), MANIFEST), encoding="utf-8") as fh:
         return [p["id"] for p in json.load(fh)["problems"]]
@@ -82,7 +123,7 @@ def _problems(index: str) -> list[str]:
 
 def view_command(run_dir: str, problem: str | None = None, serve: bool = False,
                  host: str = "127.0.0.1", port: int = 8000, open_browser: bool = True,
-                 force: bool = False) -> int:
+                 force: bool = False, png: str | None = None, at: float | None = None) -> int:
     """Run ``chomp-jax view``; returns the exit status.
 
     Raises:
@@ -101,14 +142,19 @@ def view_command(run_dir: str, problem: str | None = None, serve: bool = False,
             shown = ", ".join(known[:5]) + (", ..." if len(known) > 5 else "")
             raise OutputError(f"--problem {problem!r}: not in this run ({shown})")
         fragment = "#" + urllib.parse.quote(problem, safe="")
+    query = "" if at is None else f"?t={at:g}"
+    if png is not None:
+        screenshot(Path(index).resolve().as_uri() + query + fragment, png)
+        print(f"wrote {png}")
+        return 0
     if not serve:
-        url = Path(index).resolve().as_uri() + fragment
+        url = Path(index).resolve().as_uri() + query + fragment
         print(url)
         if open_browser and not webbrowser.open(url):
             print("no browser found: open the address above", file=sys.stderr)
         return 0
     server = make_server(run_dir, host, port)
-    url = f"http://{host}:{server.server_address[1]}/{FOLDER}/index.html{fragment}"
+    url = f"http://{host}:{server.server_address[1]}/{FOLDER}/index.html{query}{fragment}"
     print(f"serving {os.path.abspath(run_dir)} at {url} (Ctrl-C to stop)", flush=True)
     if open_browser:
         webbrowser.open(url)

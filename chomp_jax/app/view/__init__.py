@@ -32,6 +32,9 @@ MAX_FILMSTRIPS = 24
 the viewer shows every problem. Rendering is software OpenGL on a CPU machine, a few tenths
 of a second per frame."""
 
+FILMSTRIPS_ENV = "CHOMP_JAX_FILMSTRIPS"
+"""Environment variable: ``0`` switches the filmstrips of runs off (``write_run_views``)."""
+
 SHOWN_IN_SUMMARY = 6
 """Filmstrips embedded in ``summary.md``; the others are listed as links."""
 
@@ -50,7 +53,7 @@ def _near(planners: Sequence[Any]) -> float:
 def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, Any]],
                     tables: Mapping[str, np.ndarray] | None, labels: Sequence[str],
                     planners: Sequence[Any] = (), title: str = "",
-                    filmstrips: bool = True, summary: bool = True,
+                    filmstrips: bool | None = None, summary: bool = True,
                     motions: Sequence[Motion] | None = None) -> list[str]:
     """Write ``view/``, ``filmstrips/`` and the "Motion" section of ``summary.md``.
 
@@ -63,13 +66,19 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
       planners: the planner objects (their smallest ``clearance`` is the initial "near"
         threshold of the highlighting; none: 0, only penetration is highlighted).
       title: the page title.
-      filmstrips: render the filmstrips.
+      filmstrips: render the filmstrips; None: unless the environment variable
+        ``CHOMP_JAX_FILMSTRIPS`` is ``0`` (a test suite's switch: the viewer is still
+        written, and ``summary.md`` says the filmstrips were switched off).
       summary: append the "Motion" section to ``summary.md``.
       motions: the records' ``run_motions``, if already computed.
 
     Returns:
       The written paths relative to ``out_dir``: ``view/index.html`` and the filmstrips.
     """
+    switched_off = None
+    if filmstrips is None:
+        filmstrips = os.environ.get(FILMSTRIPS_ENV, "1") != "0"
+        switched_off = f"switched off ({FILMSTRIPS_ENV}=0)"
     if motions is None:
         motions = run_motions(problems, records, tables or {})
     near = _near(planners)
@@ -105,7 +114,7 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
             out += [os.path.join(FILMSTRIPS, names[p]) for p in chosen]
     if summary:
         if not filmstrips:
-            reason = "not rendered (filmstrips=False)"
+            reason = switched_off or "not rendered (filmstrips=False)"
         _append_summary(os.path.join(out_dir, "summary.md"), chosen if reason is None else [],
                         names, len(by_problem), near, reason)
     return out

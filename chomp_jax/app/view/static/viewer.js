@@ -62,7 +62,7 @@
 
   // ---------- GL setup ----------
   const canvas = document.getElementById("view");
-  const gl = canvas.getContext("webgl", { antialias: true, preserveDrawingBuffer: true });
+  const gl = canvas.getContext("webgl", { alpha: false, antialias: true, preserveDrawingBuffer: true });
   if (!gl) { fail("WebGL is not available in this browser"); return; }
   const VS = "attribute vec3 aPos; attribute vec3 aNrm; uniform mat4 uMVP; uniform mat3 uRot;" +
     "varying vec3 vN; void main(){ vN = uRot * aNrm; gl_Position = uMVP * vec4(aPos, 1.0); }";
@@ -313,8 +313,8 @@
     const ghost = data.motions.find((mo) => state.visible[mo.label]);
     if (state.ghosts && ghost) {  // start and goal are the problem's, shared by the planners
       gl.depthMask(false);
-      drawRobot(ghost, 0, 0, [0.35, 0.35, 0.4], 0.22, false);
-      drawRobot(ghost, ghost.F - 1, 0, [0.35, 0.35, 0.4], 0.22, false);
+      drawRobot(ghost, 0, 0, [0.7, 0.72, 0.78], 0.3, false);
+      drawRobot(ghost, ghost.F - 1, 0, [0.7, 0.72, 0.78], 0.3, false);
       gl.depthMask(true);
     }
     document.getElementById("info").innerHTML = lines.join("<br>");
@@ -431,6 +431,7 @@
     resetCamera();
     slider.value = "0";
     state.time = 0;
+    if (startAt !== null) { setTime(startAt * state.data.tmax); startAt = null; }
     render();
     api.ready = true;
     api.problem = id;
@@ -465,6 +466,9 @@
   api.state = state;
   document.title = M.title;
   document.getElementById("title").textContent = M.title;
+  // index.html?t=0.5#box%2F0001: that problem, shown halfway through its motion.
+  let startAt = Number.parseFloat(new URLSearchParams(window.location.search).get("t"));
+  startAt = Number.isFinite(startAt) ? Math.min(Math.max(startAt, 0), 1) : null;
   const wanted = decodeURIComponent(window.location.hash.slice(1));
   const first = M.problems.some((p) => p.id === wanted) ? wanted : (M.problems[0] || {}).id;
   if (first === undefined) fail("this run has no solved trajectory to show");
