@@ -259,7 +259,7 @@ def ik(
         for g, rot_goal, weight in zip(goals, rot_goals, weights, strict=True):
             x, r = link_pose(robot, g.link, q, g.offset)
             parts += [x - g.position, (weight * inv_sqrt2) * (r - rot_goal).reshape(9)]
-        res = jnp.concatenate(parts)
+        res = jnp.concatenate(parts).astype(dtype)  # the goal's dtype (x64 robots too)
         return res, res
 
     def evaluate(q):
