@@ -10,6 +10,7 @@ The robot is the tiny spherized slider (two prismatic joints carrying a 5 cm sph
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 import os
 
@@ -24,10 +25,11 @@ from conftest import SHARED_MBM
 import chomp_jax as cj
 from chomp_jax.app import cli
 from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
+from chomp_jax.goals.ik import IK_OPTIONS
 from chomp_jax.problems.mbm import load_problem, request_pose_goal
 from chomp_jax.problems.problem import problem_axes, stack_problems
 from chomp_jax.robots.mujoco_robot import load_robot
-from chomp_jax.solver.validate import validate_problem
+from chomp_jax.solver.validate import validate_options, validate_problem
 
 PLANNER = cj.Chomp(obstacle_weight=1000.0, clearance=0.05, max_update=0.1, num_iterations=60)
 OPTS = dict(num_waypoints=16, num_seeds=2, check_points=128, seeding="local")
@@ -161,6 +163,13 @@ def test_bad_goals_are_one_line_errors(slider):
         validate_problem(with_goal(p, none))
     with pytest.raises(ValueError, match="differ in kind"):
         stack_problems([p, with_goal(problems[1], cj.PoseGoal.make("tool", [1.0, 0.0, 0.0]))])
+    with pytest.raises(ValueError, match="goal_strategy must be one of"):
+        validate_options(goal_strategy="greedy")
+    with pytest.raises(ValueError, match=r"ik_options: unknown option\(s\) \['seeds'\]"):
+        validate_options(ik_options=dict(seeds=4))
+    # The accepted IK options are exactly ik's keyword options but the one solve sets.
+    params = set(inspect.signature(cj.ik).parameters) - {"problem", "goal", "key"}
+    assert IK_OPTIONS == params - {"num_solutions"}
 
 
 POSE_REQUEST = """start_state:

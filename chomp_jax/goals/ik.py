@@ -125,6 +125,12 @@ class IKResult(NamedTuple):
         return np.vectorize(ik_status_name, otypes=[object])(np.asarray(self.status))
 
 
+IK_OPTIONS = frozenset({
+    "num_seeds", "num_iterations", "polish", "restarts", "collision", "collision_every",
+    "clearance", "min_separation", "max_step", "collision_step", "include_start", "initial",
+    "order"})
+"""Keyword options of ``ik`` a caller may set (``num_solutions`` comes from the caller)."""
+
 ORDERS = ("start", "clearance")
 """Values of ``ik(..., order=...)``."""
 

@@ -16,10 +16,12 @@ from typing import Any
 import jax
 import numpy as np
 
+from chomp_jax.goals.ik import IK_OPTIONS
 from chomp_jax.goals.kinds import goal_kind, pose_goals
 from chomp_jax.planners.base import Planner
 from chomp_jax.robots.base import ENDPOINT_LIMIT_TOLERANCE
 from chomp_jax.robots.frames import link_names
+from chomp_jax.solver.goal_set import GOAL_STRATEGIES
 from chomp_jax.terms import as_terms, check_differentiable
 from chomp_jax.timing.spec import TimingSpec
 
@@ -209,6 +211,24 @@ def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) \
                 or v <= 0:
             raise ValueError(f"check_resolution must be positive and finite, got {v!r}")
+    if "num_goals" in options:
+        v = options["num_goals"]
+        if not _is_int(v) or v < 1:
+            raise ValueError(f"num_goals must be an integer >= 1, got {v!r}")
+    if options.get("goal_strategy", "sequential") not in GOAL_STRATEGIES:
+        raise ValueError(f"goal_strategy must be one of {GOAL_STRATEGIES}, got "
+                         f"{options['goal_strategy']!r}")
+    ik_options = options.get("ik_options")
+    if ik_options is not None:
+        try:
+            names = set(dict(ik_options))
+        except (TypeError, ValueError):
+            raise ValueError(f"ik_options must be a mapping of chomp_jax.ik options, got "
+                             f"{ik_options!r}") from None
+        unknown = sorted(names - IK_OPTIONS)
+        if unknown:
+            raise ValueError(f"ik_options: unknown option(s) {unknown}; chomp_jax.ik takes "
+                             f"{sorted(IK_OPTIONS)}")
     timing = options.get("timing")
     if timing is not None:
         if not isinstance(timing, TimingSpec):
