@@ -1,11 +1,11 @@
-"""The run viewer (view/index.html) in headless Chromium, the filmstrips, and `chomp-jax view`.
+"""The run viewer (view.html) in headless Chromium, the filmstrips, and `chomp-jax view`.
 
 Two Panda problems of the box scene with two made-up "planners" (the straight line from start
 to goal, which passes through the box, and a path bent through a random configuration) are
-written as a run's view; no planner runs. The browser test drives Debian's Chromium through
-Playwright (`.ci/run` installs it); it fails where Chromium is missing, unless
-CHOMP_JAX_SKIP_BROWSER=1 opts out. Screenshots and the filmstrip are saved under the test's
-tmp folder and, when CHOMP_JAX_TEST_ARTIFACTS names a folder, copied there.
+written as a run's view.html and filmstrips; no planner runs. The browser test drives
+Debian's Chromium through Playwright (`.ci/run` installs it); it fails where Chromium is
+missing, unless CHOMP_JAX_SKIP_BROWSER=1 opts out. Screenshots and the filmstrip are saved
+under the test's tmp folder and, when CHOMP_JAX_TEST_ARTIFACTS names a folder, copied there.
 """
 
 import json
@@ -76,10 +76,12 @@ def run(tmp_path_factory):
 def test_page_data_decodes_to_the_kinematics_of_mujoco(run):
     """The page's int16 sphere grid and tip paths against MuJoCo C's forward kinematics."""
     motions = run["motions"]
-    manifest = json.loads((run["dir"] / "view" / "manifest.json").read_text())
+    page = run["dir"] / view.PAGE
+    manifest = view.read_manifest(str(page))
     assert [p["id"] for p in manifest["problems"]] == list(run["problems"].names)
-    text = (run["dir"] / "view" / "data" / "0001.js").read_text()
-    data = json.loads(text[text.index("=") + 1:].rstrip().rstrip(";"))
+    text = page.read_text()
+    start = text.index('chompViewRaw["box/0001"] = ') + len('chompViewRaw["box/0001"] = ')
+    data = json.loads(text[start:text.index(";</script>", start)])
     host = robot_model_of(run["robot"])
     m, d = host.mj_model, mujoco.MjData(host.mj_model)
     hand = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, view.tip_links(run["robot"])[0])
@@ -100,7 +102,7 @@ def test_page_data_decodes_to_the_kinematics_of_mujoco(run):
 
 def test_filmstrip_shows_the_arm_moving(run):
     """Key frames of the filmstrip: the arm's (saturated) pixels move from start to goal."""
-    png = run["dir"] / view.FILMSTRIPS / "box_0001.png"
+    png = run["dir"] / "filmstrip_box_0001.png"
     assert str(png.relative_to(run["dir"])) in run["written"]
     _artifact(png)
     img = np.asarray(Image.open(png).convert("RGB")).astype(int)
@@ -119,7 +121,7 @@ def test_filmstrip_shows_the_arm_moving(run):
     red = [((f[..., 0] > 180) & (f[..., 1] < 60) & (f[..., 2] < 60)).sum() for f in frames]
     assert max(red[:5]) > 50  # the straight line (row 1) penetrates the box somewhere
     summary = (run["dir"] / "summary.md").read_text()
-    assert "## Motion" in summary and "filmstrips/box_0001.png" in summary
+    assert "## Motion" in summary and "(filmstrip_box_0001.png)" in summary
 
 
 def test_no_renderer_is_a_message_not_a_failure(run, monkeypatch, tmp_path):
@@ -138,7 +140,7 @@ def test_no_renderer_is_a_message_not_a_failure(run, monkeypatch, tmp_path):
 def test_view_command_prints_the_page_and_checks_the_problem(run, capsys):
     assert cli.main(["view", str(run["dir"]), "--no-open", "--problem", "box/0002"]) == 0
     url = capsys.readouterr().out.strip()
-    assert url.startswith("file://") and url.endswith("view/index.html#box%2F0002")
+    assert url.startswith("file://") and url.endswith("/view.html#box%2F0002")
     assert cli.main(["view", str(run["dir"]), "--no-open", "--problem", "box/9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "box/9" in err[0] and "box/0001" in err[0]
@@ -165,9 +167,9 @@ def test_server_serves_only_the_run_folder(run, tmp_path):
     threading.Thread(target=server.serve_forever, daemon=True).start()
     base = f"http://127.0.0.1:{server.server_address[1]}"
     try:
-        with urllib.request.urlopen(base + "/view/index.html") as r:
-            assert r.status == 200 and b"chompViewData" in r.read()
-        for bad in ("/../secret.txt", "/%2e%2e/secret.txt", "/view/data/"):
+        with urllib.request.urlopen(base + "/view.html") as r:
+            assert r.status == 200 and b"chompViewRaw" in r.read()
+        for bad in ("/../secret.txt", "/%2e%2e/secret.txt", "/"):
             with pytest.raises(urllib.error.HTTPError) as e:
                 urllib.request.urlopen(base + bad)
             assert e.value.code == 404
@@ -191,7 +193,7 @@ def test_page_in_headless_chromium(run, tmp_path):
     assert os.path.isfile(CHROMIUM), (
         f"{CHROMIUM} not found: install Debian's chromium (.ci/run does), or set "
         "CHOMP_JAX_SKIP_BROWSER=1 to skip this test")
-    url = (run["dir"] / "view" / "index.html").as_uri()
+    url = (run["dir"] / view.PAGE).as_uri()
     errors, remote = [], []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=[
@@ -224,8 +226,8 @@ def test_page_in_headless_chromium(run, tmp_path):
             end = _canvas(pg, tmp_path / "view_end.png")
             changed = np.abs(end - start).sum(-1) > 30
             assert changed.mean() > 0.01, "moving the slider did not change the picture"
-            # Halfway the planners part: hiding one removes its spheres. The other problem
-            # loads from its own script.
+            # Halfway the planners part: hiding one removes its spheres. Then the other
+            # problem.
             pg.evaluate("window.chompView.setTime(0.5)")
             both = _canvas(pg, tmp_path / "view_middle.png")
             pg.locator("input[data-label='bent']").uncheck()

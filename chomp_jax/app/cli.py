@@ -13,7 +13,7 @@ Commands:
     for a robot folder or URDF (joints, limits, spheres, self pairs checked and skipped,
     warnings; ``app.robot_info``) and write a picture of its sphere model.
   * ``chomp-jax view RUN_DIR [--problem ID] [--serve [--host H] [--port P]]
-    [--screenshot PNG [--at F]]``: open the run's 3-D viewer (``view/index.html``, written by
+    [--screenshot PNG [--at F]]``: open the run's 3-D viewer (``view.html``, written by
     every arm run; built from the run's files if missing) in the browser, serve the run
     folder on 127.0.0.1, or save a picture of it (``app.view_command``).
   * ``chomp-jax export RUN_DIR --format moveit|csv|npz [--out DIR]``: write every timed
@@ -127,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-open", dest="open_browser", action="store_false",
                    help="only print the address, do not start a browser")
     p.add_argument("--rebuild", action="store_true",
-                   help="write view/ again from the run's files (config.yaml, results.jsonl)")
+                   help="write view.html again from the run's files (config.yaml, results.jsonl)")
     p.add_argument("--at", type=float, default=None, metavar="FRACTION",
                    help="show the motion at this fraction of its duration (0 to 1)")
     p.add_argument("--screenshot", default=None, metavar="PNG",

@@ -1,6 +1,6 @@
 """``chomp-jax view RUN_DIR``: open (or serve) the 3-D viewer of a run folder.
 
-The viewer (``view/index.html``, ``app.view``) is written by every arm run. For a run folder
+The viewer (``view.html``, ``app.view``) is written by every arm run. For a run folder
 without it (a run of an older version) or with ``--rebuild``, it is built here from the
 folder's ``config.yaml``, ``results.jsonl`` and ``trajectories.npz`` (the problems are
 loaded again from the config's files; nothing is solved). The page works from disk, so by
@@ -27,11 +27,11 @@ from typing import Any
 
 from chomp_jax.app import trajectories, view
 from chomp_jax.app.output import OutputError
-from chomp_jax.app.view.page import FOLDER, MANIFEST
+from chomp_jax.app.view.page import PAGE, read_manifest
 
 
 def rebuild(run_dir: str, filmstrips: bool = False) -> None:
-    """Write ``view/`` (and, with ``filmstrips``, the filmstrips) of a finished run folder.
+    """Write ``view.html`` (and, with ``filmstrips``, the filmstrips) of a finished run folder.
 
     Raises:
       OutputError: the folder is not a finished arm run (file and reason).
@@ -116,9 +116,8 @@ def screenshot(url: str, png: str, width: int = 1280, height: int = 800,
         raise OutputError(f"--screenshot {png}: Chromium failed: {last}")
 
 
-def _problems(index: str) -> list[str]:
-    with open(os.path.join(os.path.dirname(index), MANIFEST), encoding="utf-8") as fh:
-        return [p["id"] for p in json.load(fh)["problems"]]
+def _problems(page: str) -> list[str]:
+    return [p["id"] for p in read_manifest(page)["problems"]]
 
 
 def view_command(run_dir: str, problem: str | None = None, serve: bool = False,
@@ -131,7 +130,7 @@ def view_command(run_dir: str, problem: str | None = None, serve: bool = False,
     """
     if not os.path.isdir(run_dir):
         raise OutputError(f"{run_dir}: no such folder")
-    index = os.path.join(run_dir, FOLDER, "index.html")
+    index = os.path.join(run_dir, PAGE)
     if force or not os.path.isfile(index):
         print(f"building {index} from the run's files ...", file=sys.stderr)
         rebuild(run_dir)
@@ -154,7 +153,7 @@ def view_command(run_dir: str, problem: str | None = None, serve: bool = False,
             print("no browser found: open the address above", file=sys.stderr)
         return 0
     server = make_server(run_dir, host, port)
-    url = f"http://{host}:{server.server_address[1]}/{FOLDER}/index.html{query}{fragment}"
+    url = f"http://{host}:{server.server_address[1]}/{PAGE}{query}{fragment}"
     print(f"serving {os.path.abspath(run_dir)} at {url} (Ctrl-C to stop)", flush=True)
     if open_browser:
         webbrowser.open(url)

@@ -2,9 +2,9 @@
 
 ``write_run_views`` is what ``chomp-jax run`` calls for an arm (every robot but the 2-D
 point): it computes each solved trajectory's frames (``motion``), writes the viewer
-(``page``: ``view/index.html`` and ``view/data/*.js``, no network needed), renders the
-filmstrips (``filmstrip``: ``filmstrips/<problem>.png`` by MuJoCo's offscreen renderer in a
-child process) and appends a "Motion" section to ``summary.md`` that shows them (or says
+(``page``: one self-contained ``view.html``, no network needed), renders the filmstrips
+(``filmstrip``: ``filmstrip_<problem>.png`` by MuJoCo's offscreen renderer in a child
+process) and appends a "Motion" section to ``summary.md`` that shows them (or says
 why they are missing).
 """
 
@@ -19,13 +19,14 @@ import numpy as np
 
 from chomp_jax.app.view.filmstrip import problem_spec, write_filmstrips
 from chomp_jax.app.view.motion import Motion, run_motions, tip_links
-from chomp_jax.app.view.page import FOLDER, write_view
+from chomp_jax.app.view.page import PAGE, read_manifest, write_view
 
-__all__ = ["FILMSTRIPS", "MAX_FILMSTRIPS", "Motion", "run_motions", "tip_links",
-           "write_run_views", "write_view"]
+__all__ = ["FILMSTRIP_PREFIX", "MAX_FILMSTRIPS", "PAGE", "Motion", "read_manifest",
+           "run_motions", "tip_links", "write_run_views", "write_view"]
 
-FILMSTRIPS = "filmstrips"
-"""The filmstrips' folder in a run folder."""
+FILMSTRIP_PREFIX = "filmstrip_"
+"""Filmstrips are ``filmstrip_<problem>.png`` files of the run folder (the problem id with
+characters other than letters, digits, ``.``, ``-`` and ``_`` as ``_``)."""
 
 MAX_FILMSTRIPS = 24
 """Most filmstrips a run renders (problems with a failed planner first, then in run order);
@@ -55,7 +56,7 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
                     planners: Sequence[Any] = (), title: str = "",
                     filmstrips: bool | None = None, summary: bool = True,
                     motions: Sequence[Motion] | None = None) -> list[str]:
-    """Write ``view/``, ``filmstrips/`` and the "Motion" section of ``summary.md``.
+    """Write ``view.html``, the filmstrips and the "Motion" section of ``summary.md``.
 
     Args:
       out_dir: the run folder (``summary.md`` already written).
@@ -73,7 +74,7 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
       motions: the records' ``run_motions``, if already computed.
 
     Returns:
-      The written paths relative to ``out_dir``: ``view/index.html`` and the filmstrips.
+      The written file names: ``view.html`` and the filmstrips.
     """
     switched_off = None
     if filmstrips is None:
@@ -84,34 +85,33 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
     near = _near(planners)
     index = {name: i for i, name in enumerate(problems.names)}
     worlds = {m.problem: problems.world(index[m.problem]) for m in motions}
-    view_dir = os.path.join(out_dir, FOLDER)
-    written = write_view(view_dir, motions, worlds, np.asarray(problems.robot.radii), labels,
-                         near, title or f"chomp-jax run: {out_dir}")
-    out = [os.path.relpath(written[0], out_dir)]
+    write_view(os.path.join(out_dir, PAGE), motions, worlds,
+               np.asarray(problems.robot.radii), labels, near,
+               title or f"chomp-jax run: {out_dir}")
+    out = [PAGE]
     by_problem: dict[str, list[Motion]] = {}
     for m in motions:
         by_problem.setdefault(m.problem, []).append(m)
     failed = [p for p, g in by_problem.items() if not all(m.success for m in g)]
     chosen = (failed + [p for p in by_problem if p not in failed])[:MAX_FILMSTRIPS]
     chosen = [p for p in by_problem if p in set(chosen)]  # run order
-    film_dir = os.path.join(out_dir, FILMSTRIPS)
     names: dict[str, str] = {}
     for p in chosen:
-        name = _slug(p) + ".png"
+        name = f"{FILMSTRIP_PREFIX}{_slug(p)}.png"
         if name in names.values():
-            name = f"{_slug(p)}-{index[p]}.png"
+            name = f"{FILMSTRIP_PREFIX}{_slug(p)}-{index[p]}.png"
         names[p] = name
     reason = None
+    if filmstrips:
+        for old in os.listdir(out_dir):  # an earlier run's filmstrips (--overwrite)
+            if old.startswith(FILMSTRIP_PREFIX) and old.endswith(".png"):
+                os.remove(os.path.join(out_dir, old))
     if filmstrips and chosen:
-        os.makedirs(film_dir, exist_ok=True)
-        for old in os.listdir(film_dir):  # this folder holds only the run's filmstrips
-            if old.endswith(".png"):
-                os.remove(os.path.join(film_dir, old))
         specs = [problem_spec(by_problem[p], worlds[p], labels, problems.robot.radii, near)
                  for p in chosen]
-        reason = write_filmstrips(specs, [os.path.join(film_dir, names[p]) for p in chosen])
+        reason = write_filmstrips(specs, [os.path.join(out_dir, names[p]) for p in chosen])
         if reason is None:
-            out += [os.path.join(FILMSTRIPS, names[p]) for p in chosen]
+            out += [names[p] for p in chosen]
     if summary:
         if not filmstrips:
             reason = switched_off or "not rendered (filmstrips=False)"
@@ -123,7 +123,7 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
 def _append_summary(path: str, shown: Sequence[str], names: Mapping[str, str], total: int,
                     near: float, reason: str | None) -> None:
     lines = ["", "## Motion", "",
-             f"- 3-D viewer: open `{FOLDER}/index.html` in a browser (works from disk, no "
+             f"- 3-D viewer: open `{PAGE}` in a browser (one file, works from disk, no "
              "network), or run `chomp-jax view <this folder>`: every problem, planners "
              "toggled, animated with a time slider.",
              "- Filmstrips: key frames evenly spaced in time (start and end included), one row "
@@ -137,9 +137,9 @@ def _append_summary(path: str, shown: Sequence[str], names: Mapping[str, str], t
                      f"failed planner first); the viewer shows all {total}.")
     lines.append("")
     for p in shown[:SHOWN_IN_SUMMARY]:
-        lines += [f"![{p}]({FILMSTRIPS}/{names[p]})", ""]
+        lines += [f"![{p}]({names[p]})", ""]
     rest = shown[SHOWN_IN_SUMMARY:]
     if rest:
-        lines += ["More: " + ", ".join(f"[{p}]({FILMSTRIPS}/{names[p]})" for p in rest), ""]
+        lines += ["More: " + ", ".join(f"[{p}]({names[p]})" for p in rest), ""]
     with open(path, "a", encoding="utf-8") as fh:
         fh.write("\n".join(lines))

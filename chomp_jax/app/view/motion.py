@@ -26,7 +26,7 @@ from chomp_jax import _xla
 from chomp_jax.geometry.distance import world_distance
 from chomp_jax.robots.frames import link_names, link_pose, link_tree
 
-MAX_FRAMES = 121
+MAX_FRAMES = 61
 """Most frames kept of one trajectory (the viewer interpolates linearly between them)."""
 
 FAR = 1e3

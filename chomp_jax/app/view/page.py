@@ -1,18 +1,18 @@
-"""The run viewer: ``view/index.html`` and one data script per problem, no network needed.
+"""The run viewer: one self-contained ``view.html`` per run folder, no network needed.
 
-Layout of ``view/`` (written by ``write_view``):
+``write_view`` writes the page (``static/index.html``) with, inlined:
 
-* ``index.html``: the page, the viewer script inlined (``static/viewer.js``: a small WebGL 1
-  renderer of spheres, boxes, cylinders, capsules, planes and lines, written for this
-  package: no library, no CDN) and the run's manifest (robot sphere radii, planner labels,
-  problems and the file of each; also written alone as ``manifest.json``);
-* ``data/<n>.js``: problem ``n`` (1-based position in the run's problem order): its
-  obstacles and, per planner, the frames of its motion (``motion.Motion``): frame times,
-  sphere centres as int16 on a per-motion grid (origin + value · scale), each sphere's
-  distance ``highlight_distance`` as int16 in units of ``DIST_UNIT``, and the tip paths.
+* the viewer script (``static/viewer.js``: a small WebGL 1 renderer of spheres, boxes,
+  cylinders, capsules, planes and lines, written for this package: no library, no CDN);
+* the run's manifest (``<script id="chomp-manifest" type="application/json">``: robot
+  sphere radii, planner labels, problems, the default camera and highlighting threshold);
+* per problem, one ``<script>`` block with its obstacles and, per planner, the frames of its
+  motion (``motion.Motion``): frame times, sphere centres as int16 on a per-motion grid
+  (origin + value · scale), each sphere's distance ``highlight_distance`` as int16 in units
+  of ``DIST_UNIT``, and the tip paths; the page decodes a problem when it is selected.
 
-The page loads a problem's script with a ``<script>`` tag, which browsers allow from
-``file://`` (``fetch`` is not), so the folder opens from disk or from any static server.
+One file, so it opens from disk (``file://``), from any static server or as a mail
+attachment alike.
 """
 
 from __future__ import annotations
@@ -36,11 +36,23 @@ DIST_UNIT = 1e-4
 _GRID = 32000
 """Half-range of the int16 grid of sphere centres."""
 
-FOLDER = "view"
-"""The viewer's folder in a run folder."""
+PAGE = "view.html"
+"""The viewer's file in a run folder."""
 
-MANIFEST = "manifest.json"
-"""The manifest of the page (also inlined in ``index.html``), for tools."""
+_MANIFEST_TAG = '<script id="chomp-manifest" type="application/json">'
+
+
+def read_manifest(path: str) -> dict[str, Any]:
+    """The manifest inlined in a ``view.html`` (problems, labels, robot, camera)."""
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    start = text.index(_MANIFEST_TAG) + len(_MANIFEST_TAG)
+    return json.loads(text[start:text.index("</script>", start)])
+
+
+def _script_json(obj: Any) -> str:
+    """JSON that is safe inside a ``<script>`` element."""
+    return json.dumps(obj, separators=(",", ":")).replace("</", "<\\/")
 
 
 def _b64_int16(values: np.ndarray) -> str:
@@ -121,13 +133,12 @@ def _asset(name: str) -> str:
     return resources.files("chomp_jax.app.view").joinpath("static", name).read_text("utf-8")
 
 
-def write_view(folder: str, motions: Sequence[Motion], worlds: Mapping[str, Any],
-               robot_radii: Any, labels: Sequence[str], near: float, title: str) -> list[str]:
-    """Write the viewer folder.
+def write_view(path: str, motions: Sequence[Motion], worlds: Mapping[str, Any],
+               robot_radii: Any, labels: Sequence[str], near: float, title: str) -> str:
+    """Write the viewer page.
 
     Args:
-      folder: the ``view/`` folder (created; the files this function writes are replaced,
-        other files are left alone).
+      path: the ``view.html`` file (replaced).
       motions: the motions to show (``motion.run_motions``), any order.
       worlds: unbatched ``World`` per problem id (every problem of ``motions``).
       robot_radii: (S,) collision sphere radii.
@@ -136,41 +147,31 @@ def write_view(folder: str, motions: Sequence[Motion], worlds: Mapping[str, Any]
       title: the page title.
 
     Returns:
-      The written paths, ``index.html`` first.
+      ``path``.
     """
-    data_dir = os.path.join(folder, "data")
-    os.makedirs(data_dir, exist_ok=True)
-    for name in os.listdir(data_dir):
-        if name.endswith(".js") and name[:-3].isdigit():
-            os.remove(os.path.join(data_dir, name))
     by_problem: dict[str, list[Motion]] = {}
     for m in motions:
         by_problem.setdefault(m.problem, []).append(m)
     order = {lab: i for i, lab in enumerate(labels)}
-    written, entries = [], []
-    for n, (pid, group) in enumerate(by_problem.items(), start=1):
+    entries, blocks = [], []
+    for pid, group in by_problem.items():
         group = sorted(group, key=lambda m: order.get(m.label, len(order)))
         payload = {"id": pid, "scene": scene_items(worlds[pid]),
                    "motions": [encode_motion(m) for m in group]}
-        name = f"{n:04d}.js"
-        path = os.path.join(data_dir, name)
-        with open(path, "w", encoding="utf-8") as fh:
-            fh.write(f"window.chompViewData[{json.dumps(pid)}] = ")
-            json.dump(payload, fh, separators=(",", ":"))
-            fh.write(";\n")
-        written.append(path)
-        entries.append({"id": pid, "file": name, "summary": _summary(group)})
+        blocks.append(f"<script>chompViewRaw[{_script_json(pid)}] = {_script_json(payload)};"
+                      "</script>\n")
+        entries.append({"id": pid, "summary": _summary(group)})
     az, el = camera_angles(motions)
     manifest = {"title": title, "labels": list(labels), "problems": entries,
                 "robot": {"radii": _round(robot_radii, 5)}, "near": float(near),
                 "dist_unit": DIST_UNIT, "camera": {"azimuth": az, "elevation": el}}
     html = _asset("index.html")
-    html = html.replace("/*MANIFEST*/", json.dumps(manifest, separators=(",", ":"))
-                        .replace("</", "<\\/"))
+    html = html.replace("/*MANIFEST*/", _script_json(manifest))
+    html = html.replace("<!--DATA-->", "<script>window.chompViewRaw = {};</script>\n"
+                        + "".join(blocks))
     html = html.replace("/*VIEWER*/", _asset("viewer.js"))
-    with open(os.path.join(folder, MANIFEST), "w", encoding="utf-8") as fh:
-        json.dump(manifest, fh, indent=1)
-    index = os.path.join(folder, "index.html")
-    with open(index, "w", encoding="utf-8") as fh:
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
         fh.write(html)
-    return [index, *written]
+    os.replace(tmp, path)
+    return path

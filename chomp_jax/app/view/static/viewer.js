@@ -1,10 +1,10 @@
 // chomp-jax run viewer: a small WebGL 1 renderer of spheres, boxes, cylinders, capsules,
 // planes and lines, animating the collision spheres of planned trajectories.
-// No network and no library: the run's manifest is in window.CHOMP_VIEW (index.html), each
-// problem's frames in view/data/<n>.js, loaded by a <script> tag (works from file://).
+// No network and no library: the run's manifest and every problem's frames are inlined in
+// view.html (window.chompViewRaw); a problem is decoded when it is first shown.
 "use strict";
 (function () {
-  const M = window.CHOMP_VIEW;
+  const M = JSON.parse(document.getElementById("chomp-manifest").textContent);
   const PALETTE = [[0.16, 0.42, 0.78], [0.20, 0.63, 0.25], [0.58, 0.33, 0.75],
                    [0.10, 0.65, 0.70], [0.55, 0.45, 0.25], [0.85, 0.45, 0.70]];
   const NEAR_RGB = [1.0, 0.62, 0.05];
@@ -441,19 +441,12 @@
     if (window.location.hash !== "#" + encodeURIComponent(id)) {
       history.replaceState(null, "", "#" + encodeURIComponent(id));
     }
-    if (window.chompViewData[id]) { show(id); return; }
-    const entry = M.problems.find((p) => p.id === id);
-    if (!entry) { fail("no problem " + id + " in this run"); return; }
-    const s = document.createElement("script");
-    s.src = "data/" + entry.file;
-    s.onload = () => {
-      const raw = window.chompViewData[id];
-      if (!raw) { fail("data/" + entry.file + " did not define problem " + id); return; }
+    if (!window.chompViewData[id]) {
+      const raw = (window.chompViewRaw || {})[id];
+      if (!raw) { fail("no problem " + id + " in this run"); return; }
       window.chompViewData[id] = prepare(raw);
-      show(id);
-    };
-    s.onerror = () => fail("could not load data/" + entry.file);
-    document.head.appendChild(s);
+    }
+    show(id);
   }
   function fail(msg) {
     api.errors.push(msg);
