@@ -30,8 +30,9 @@ from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
 from chomp_jax.robots.robot_model import robot_model_of
 
-pytestmark = pytest.mark.skipif(not os.path.isdir(SHARED_MBM),
-                                reason="MotionBenchMaker data not found")
+pytestmark = pytest.mark.skipif(
+    not os.path.isdir(SHARED_MBM), reason="MotionBenchMaker data not found"
+)
 
 CHROMIUM = os.environ.get("CHOMP_JAX_CHROMIUM", "/usr/bin/chromium")
 T = 16
@@ -48,7 +49,8 @@ def _artifact(path):
 def run(tmp_path_factory):
     robot, _ = load_robot(os.path.join(SHARED_MBM, "panda"))
     problems = runtime.ProblemSet.from_problems(
-        load_scene_folder(os.path.join(SHARED_MBM, "panda", "box"), robot, limit=2))
+        load_scene_folder(os.path.join(SHARED_MBM, "panda", "box"), robot, limit=2)
+    )
     rng = np.random.default_rng(0)
     lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
     records = []
@@ -58,19 +60,41 @@ def run(tmp_path_factory):
             s = np.linspace(0.0, 1.0, T)[:, None]
             q = a + s * (b - a)
             if label == "bent":
-                q = q + np.sin(np.pi * s) * (0.5 * (lo + hi) + 0.3 * rng.uniform(-1, 1, 7)
-                                             * (hi - lo) - 0.5 * (a + b))
-            records.append({"problem": name, "planner": label, "label": label,
-                            "trajectory": q.tolist(), "success": label == "bent",
-                            "status": "success" if label == "bent" else "in_collision",
-                            "min_distance": -0.01})
+                q = q + np.sin(np.pi * s) * (
+                    0.5 * (lo + hi) + 0.3 * rng.uniform(-1, 1, 7) * (hi - lo) - 0.5 * (a + b)
+                )
+            records.append(
+                {
+                    "problem": name,
+                    "planner": label,
+                    "label": label,
+                    "trajectory": q.tolist(),
+                    "success": label == "bent",
+                    "status": "success" if label == "bent" else "in_collision",
+                    "min_distance": -0.01,
+                }
+            )
     out = tmp_path_factory.mktemp("run")
     (out / "summary.md").write_text("# summary\n")
     motions = view.run_motions(problems, records)
-    written = view.write_run_views(str(out), problems, records, None, ["line", "bent"],
-                                   title="test view", motions=motions, filmstrips=True)
-    return {"dir": out, "written": written, "problems": problems, "records": records,
-            "robot": robot, "motions": motions}
+    written = view.write_run_views(
+        str(out),
+        problems,
+        records,
+        None,
+        ["line", "bent"],
+        title="test view",
+        motions=motions,
+        filmstrips=True,
+    )
+    return {
+        "dir": out,
+        "written": written,
+        "problems": problems,
+        "records": records,
+        "robot": robot,
+        "motions": motions,
+    }
 
 
 def test_page_data_decodes_to_the_kinematics_of_mujoco(run):
@@ -81,7 +105,7 @@ def test_page_data_decodes_to_the_kinematics_of_mujoco(run):
     assert [p["id"] for p in manifest["problems"]] == list(run["problems"].names)
     text = page.read_text()
     start = text.index('chompViewRaw["box/0001"] = ') + len('chompViewRaw["box/0001"] = ')
-    data = json.loads(text[start:text.index(";</script>", start)])
+    data = json.loads(text[start : text.index(";</script>", start)])
     host = robot_model_of(run["robot"])
     m, d = host.mj_model, mujoco.MjData(host.mj_model)
     hand = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, view.tip_links(run["robot"])[0])
@@ -107,11 +131,18 @@ def test_filmstrip_shows_the_arm_moving(run):
     _artifact(png)
     img = np.asarray(Image.open(png).convert("RGB")).astype(int)
     w = h = 320
-    frames = [img[render_child._TOP + row * (h + render_child._GAP):][:h,
-                  render_child._LEFT + k * (w + render_child._GAP):][:, :w]
-              for row in range(2) for k in range(5)]
-    assert img.shape == (render_child._TOP + 2 * (h + render_child._GAP),
-                         render_child._LEFT + 5 * (w + render_child._GAP), 3)
+    frames = [
+        img[render_child._TOP + row * (h + render_child._GAP) :][
+            :h, render_child._LEFT + k * (w + render_child._GAP) :
+        ][:, :w]
+        for row in range(2)
+        for k in range(5)
+    ]
+    assert img.shape == (
+        render_child._TOP + 2 * (h + render_child._GAP),
+        render_child._LEFT + 5 * (w + render_child._GAP),
+        3,
+    )
     masks = [f.max(-1) - f.min(-1) > 80 for f in frames]  # robot colours; obstacles are grey
     for mask in masks:
         assert mask.sum() > 500
@@ -127,8 +158,9 @@ def test_filmstrip_shows_the_arm_moving(run):
 def test_no_renderer_is_a_message_not_a_failure(run, monkeypatch, tmp_path):
     monkeypatch.setattr(filmstrip, "BACKENDS", ("no_such_platform",))
     motions = [m for m in run["motions"] if m.problem == "box/0001"]
-    spec = filmstrip.problem_spec(motions, run["problems"].world(0), ["line", "bent"],
-                                  run["robot"].radii, 0.0)
+    spec = filmstrip.problem_spec(
+        motions, run["problems"].world(0), ["line", "bent"], run["robot"].radii, 0.0
+    )
     reason = filmstrip.write_filmstrips([spec], [str(tmp_path / "f.png")])
     assert reason.startswith("no offscreen OpenGL renderer worked (no_such_platform:")
     assert "MUJOCO_GL" in reason and not (tmp_path / "f.png").exists()
@@ -146,13 +178,27 @@ def test_view_command_prints_the_page_and_checks_the_problem(run, capsys):
     assert len(err) == 1 and "box/9" in err[0] and "box/0001" in err[0]
 
 
-@pytest.mark.skipif(os.environ.get("CHOMP_JAX_SKIP_BROWSER") == "1",
-                    reason="CHOMP_JAX_SKIP_BROWSER=1")
+@pytest.mark.skipif(
+    os.environ.get("CHOMP_JAX_SKIP_BROWSER") == "1", reason="CHOMP_JAX_SKIP_BROWSER=1"
+)
 def test_view_screenshot(run, tmp_path, capsys):
     """`chomp-jax view --screenshot`: headless Chromium's picture of the page, halfway."""
     png = tmp_path / "view.png"
-    assert cli.main(["view", str(run["dir"]), "--problem", "box/0001", "--at", "0.5",
-                     "--screenshot", str(png)]) == 0
+    assert (
+        cli.main(
+            [
+                "view",
+                str(run["dir"]),
+                "--problem",
+                "box/0001",
+                "--at",
+                "0.5",
+                "--screenshot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     _artifact(png)
     img = np.asarray(Image.open(png).convert("RGB")).astype(int)
     canvas = img[:, 320:]  # right of the side panel
@@ -184,21 +230,31 @@ def _canvas(pg, path):
     return np.asarray(Image.open(path).convert("RGB")).astype(int)
 
 
-@pytest.mark.skipif(os.environ.get("CHOMP_JAX_SKIP_BROWSER") == "1",
-                    reason="CHOMP_JAX_SKIP_BROWSER=1")
+@pytest.mark.skipif(
+    os.environ.get("CHOMP_JAX_SKIP_BROWSER") == "1", reason="CHOMP_JAX_SKIP_BROWSER=1"
+)
 def test_page_in_headless_chromium(run, tmp_path):
     """Open view/index.html from file:// with the network off: scene drawn, slider animates."""
     from playwright.sync_api import sync_playwright
 
     assert os.path.isfile(CHROMIUM), (
         f"{CHROMIUM} not found: install Debian's chromium (.ci/run does), or set "
-        "CHOMP_JAX_SKIP_BROWSER=1 to skip this test")
+        "CHOMP_JAX_SKIP_BROWSER=1 to skip this test"
+    )
     url = (run["dir"] / view.PAGE).as_uri()
     errors, remote = [], []
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=[
-            "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-            "--disable-background-networking", "--disable-component-update", "--no-first-run"])
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=[
+                "--no-sandbox",
+                "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--no-first-run",
+            ],
+        )
         try:
             context = browser.new_context(viewport={"width": 900, "height": 600}, offline=True)
 
@@ -234,8 +290,9 @@ def test_page_in_headless_chromium(run, tmp_path):
             hidden = _canvas(pg, tmp_path / "view_hidden.png")
             assert (np.abs(hidden - both).sum(-1) > 30).mean() > 0.01
             pg.locator("#problem").select_option("box/0002")
-            pg.wait_for_function("window.chompView.ready && window.chompView.problem === "
-                                 "'box/0002'", timeout=20000)
+            pg.wait_for_function(
+                "window.chompView.ready && window.chompView.problem === 'box/0002'", timeout=20000
+            )
             assert "box%2F0002" in pg.url
             assert "line: in_collision" in pg.locator("#info").inner_text()
         finally:

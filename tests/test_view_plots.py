@@ -21,15 +21,25 @@ def figures(monkeypatch):
 
 
 def _record(label, problem, hist, q=None):
-    return {"label": label, "planner": label, "problem": problem, "cost_history": hist,
-            "iterations": len(hist), "success": True, "status": "success",
-            "min_distance": 0.1, "trajectory": q}
+    return {
+        "label": label,
+        "planner": label,
+        "problem": problem,
+        "cost_history": hist,
+        "iterations": len(hist),
+        "success": True,
+        "status": "success",
+        "min_distance": 0.1,
+        "trajectory": q,
+    }
 
 
 def test_convergence_one_panel_per_planner_band_labelled(figures, tmp_path):
     rng = np.random.default_rng(0)
-    recs = [_record("chomp", f"p{i}", list(100 * np.exp(-np.arange(20) / 5) + rng.random(20)))
-            for i in range(3)]
+    recs = [
+        _record("chomp", f"p{i}", list(100 * np.exp(-np.arange(20) / 5) + rng.random(20)))
+        for i in range(3)
+    ]
     recs += [_record("stomp", f"p{i}", list(1e5 + 10 * rng.random(20))) for i in range(3)]
     plots.plot_convergence(recs, str(tmp_path / "c.png"))
     axes = [ax for ax in figures[0].axes if ax.get_visible()]
@@ -45,10 +55,13 @@ def test_convergence_one_panel_per_planner_band_labelled(figures, tmp_path):
 def test_trajectories_legend_outside_the_paths(figures, tmp_path):
     s = np.linspace(0, 1, 16)[:, None]
     q = np.hstack([-1 + 2 * s, 0.6 * np.sin(np.pi * s)])
-    recs = [_record("chomp", "disc", [1.0], q.tolist()),
-            _record("stomp", "disc", [1.0], (q * [1, -1]).tolist())]
-    plots.plot_trajectories_2d(recs, {"disc": spheres_world([[0, 0, 0]], [0.4])},
-                               str(tmp_path / "t.png"))
+    recs = [
+        _record("chomp", "disc", [1.0], q.tolist()),
+        _record("stomp", "disc", [1.0], (q * [1, -1]).tolist()),
+    ]
+    plots.plot_trajectories_2d(
+        recs, {"disc": spheres_world([[0, 0, 0]], [0.4])}, str(tmp_path / "t.png")
+    )
     fig = figures[0]
     ax = fig.axes[0]
     renderer = fig.canvas.get_renderer()
@@ -63,12 +76,18 @@ def test_arm_colour_bar_and_tight_margins(figures, tmp_path):
     for a, b in angles:
         elbow = np.array([np.cos(a), np.sin(a), 0.0])
         hand = elbow + [np.cos(a + b), np.sin(a + b), 0.0]
-        pts.append([k / 4 * elbow for k in range(5)] + [elbow + k / 4 * (hand - elbow)
-                                                      for k in range(1, 5)])
+        pts.append(
+            [k / 4 * elbow for k in range(5)]
+            + [elbow + k / 4 * (hand - elbow) for k in range(1, 5)]
+        )
     centers = {("arm", "chomp"): np.asarray(pts)}
     path = tmp_path / "arm.png"
-    plots.plot_arm_2d([_record("chomp", "arm", [1.0])],
-                      {"arm": spheres_world([[1.5, 1.5, 0]], [0.3])}, centers, str(path))
+    plots.plot_arm_2d(
+        [_record("chomp", "arm", [1.0])],
+        {"arm": spheres_world([[1.5, 1.5, 0]], [0.3])},
+        centers,
+        str(path),
+    )
     labels = [ax.get_ylabel() for ax in figures[0].axes]
     assert "path parameter (start 0, goal 1)" in labels
     img = np.asarray(Image.open(path).convert("L"))

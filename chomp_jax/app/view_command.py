@@ -57,14 +57,22 @@ def rebuild(run_dir: str, filmstrips: bool = False) -> None:
     if os.path.isfile(npz):
         tables = trajectories.read_trajectories(npz)[0]
     solved = [r for r in records if r.get("trajectory") is not None]
-    view.write_run_views(run_dir, loaded.valid, solved, tables,
-                         [pc.label for pc in cfg.planners],
-                         [build_planner(pc) for pc in cfg.planners],
-                         f"chomp-jax run: {cfg.source}", filmstrips=filmstrips, summary=False)
+    view.write_run_views(
+        run_dir,
+        loaded.valid,
+        solved,
+        tables,
+        [pc.label for pc in cfg.planners],
+        [build_planner(pc) for pc in cfg.planners],
+        f"chomp-jax run: {cfg.source}",
+        filmstrips=filmstrips,
+        summary=False,
+    )
 
 
-def make_server(run_dir: str, host: str = "127.0.0.1", port: int = 0
-                ) -> http.server.ThreadingHTTPServer:
+def make_server(
+    run_dir: str, host: str = "127.0.0.1", port: int = 0
+) -> http.server.ThreadingHTTPServer:
     """An HTTP server of the files under ``run_dir`` only (no directory listings)."""
 
     class Handler(http.server.SimpleHTTPRequestHandler):
@@ -86,27 +94,41 @@ def chromium() -> str:
       OutputError: none found.
     """
     given = os.environ.get("CHOMP_JAX_CHROMIUM")
-    for name in ([given] if given else ["chromium", "chromium-browser", "google-chrome"]):
+    for name in [given] if given else ["chromium", "chromium-browser", "google-chrome"]:
         path = shutil.which(name)
         if path:
             return path
-    raise OutputError("no Chromium found for --screenshot: install Debian's `chromium` (or "
-                      "set CHOMP_JAX_CHROMIUM to a Chrome or Chromium executable)")
+    raise OutputError(
+        "no Chromium found for --screenshot: install Debian's `chromium` (or "
+        "set CHOMP_JAX_CHROMIUM to a Chrome or Chromium executable)"
+    )
 
 
-def screenshot(url: str, png: str, width: int = 1280, height: int = 800,
-               timeout: float = 120.0) -> None:
+def screenshot(
+    url: str, png: str, width: int = 1280, height: int = 800, timeout: float = 120.0
+) -> None:
     """Save a picture of the viewer page with headless Chromium (software WebGL, no network).
 
     Raises:
       OutputError: no Chromium, or it wrote no picture (its last line of output).
     """
     with tempfile.TemporaryDirectory() as profile:
-        cmd = [chromium(), "--headless", "--no-sandbox", "--use-angle=swiftshader",
-               "--enable-unsafe-swiftshader", "--disable-background-networking",
-               "--disable-component-update", "--no-first-run", "--hide-scrollbars",
-               f"--user-data-dir={profile}", f"--window-size={width},{height}",
-               "--virtual-time-budget=10000", f"--screenshot={os.path.abspath(png)}", url]
+        cmd = [
+            chromium(),
+            "--headless",
+            "--no-sandbox",
+            "--use-angle=swiftshader",
+            "--enable-unsafe-swiftshader",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--no-first-run",
+            "--hide-scrollbars",
+            f"--user-data-dir={profile}",
+            f"--window-size={width},{height}",
+            "--virtual-time-budget=10000",
+            f"--screenshot={os.path.abspath(png)}",
+            url,
+        ]
         try:
             out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -120,9 +142,17 @@ def _problems(page: str) -> list[str]:
     return [p["id"] for p in read_manifest(page)["problems"]]
 
 
-def view_command(run_dir: str, problem: str | None = None, serve: bool = False,
-                 host: str = "127.0.0.1", port: int = 8000, open_browser: bool = True,
-                 force: bool = False, png: str | None = None, at: float | None = None) -> int:
+def view_command(
+    run_dir: str,
+    problem: str | None = None,
+    serve: bool = False,
+    host: str = "127.0.0.1",
+    port: int = 8000,
+    open_browser: bool = True,
+    force: bool = False,
+    png: str | None = None,
+    at: float | None = None,
+) -> int:
     """Run ``chomp-jax view``; returns the exit status.
 
     Raises:

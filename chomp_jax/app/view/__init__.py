@@ -21,8 +21,17 @@ from chomp_jax.app.view.filmstrip import problem_spec, write_filmstrips
 from chomp_jax.app.view.motion import Motion, run_motions, tip_links
 from chomp_jax.app.view.page import PAGE, read_manifest, write_view
 
-__all__ = ["FILMSTRIP_PREFIX", "MAX_FILMSTRIPS", "PAGE", "Motion", "read_manifest",
-           "run_motions", "tip_links", "write_run_views", "write_view"]
+__all__ = [
+    "FILMSTRIP_PREFIX",
+    "MAX_FILMSTRIPS",
+    "PAGE",
+    "Motion",
+    "read_manifest",
+    "run_motions",
+    "tip_links",
+    "write_run_views",
+    "write_view",
+]
 
 FILMSTRIP_PREFIX = "filmstrip_"
 """Filmstrips are ``filmstrip_<problem>.png`` files of the run folder (the problem id with
@@ -46,16 +55,26 @@ def _slug(problem: str) -> str:
 
 def _near(planners: Sequence[Any]) -> float:
     """The highlighting threshold: the smallest obstacle clearance ε of the planners."""
-    eps = [float(p.clearance) for p in planners if np.ndim(getattr(p, "clearance", None)) == 0
-           and getattr(p, "clearance", None) is not None]
+    eps = [
+        float(p.clearance)
+        for p in planners
+        if np.ndim(getattr(p, "clearance", None)) == 0 and getattr(p, "clearance", None) is not None
+    ]
     return min(eps) if eps else 0.0
 
 
-def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, Any]],
-                    tables: Mapping[str, np.ndarray] | None, labels: Sequence[str],
-                    planners: Sequence[Any] = (), title: str = "",
-                    filmstrips: bool | None = None, summary: bool = True,
-                    motions: Sequence[Motion] | None = None) -> list[str]:
+def write_run_views(
+    out_dir: str,
+    problems: Any,
+    records: Sequence[Mapping[str, Any]],
+    tables: Mapping[str, np.ndarray] | None,
+    labels: Sequence[str],
+    planners: Sequence[Any] = (),
+    title: str = "",
+    filmstrips: bool | None = None,
+    summary: bool = True,
+    motions: Sequence[Motion] | None = None,
+) -> list[str]:
     """Write ``view.html``, the filmstrips and the "Motion" section of ``summary.md``.
 
     Args:
@@ -85,9 +104,15 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
     near = _near(planners)
     index = {name: i for i, name in enumerate(problems.names)}
     worlds = {m.problem: problems.world(index[m.problem]) for m in motions}
-    write_view(os.path.join(out_dir, PAGE), motions, worlds,
-               np.asarray(problems.robot.radii), labels, near,
-               title or f"chomp-jax run: {out_dir}")
+    write_view(
+        os.path.join(out_dir, PAGE),
+        motions,
+        worlds,
+        np.asarray(problems.robot.radii),
+        labels,
+        near,
+        title or f"chomp-jax run: {out_dir}",
+    )
     out = [PAGE]
     by_problem: dict[str, list[Motion]] = {}
     for m in motions:
@@ -107,34 +132,54 @@ def write_run_views(out_dir: str, problems: Any, records: Sequence[Mapping[str, 
             if old.startswith(FILMSTRIP_PREFIX) and old.endswith(".png"):
                 os.remove(os.path.join(out_dir, old))
     if filmstrips and chosen:
-        specs = [problem_spec(by_problem[p], worlds[p], labels, problems.robot.radii, near)
-                 for p in chosen]
+        specs = [
+            problem_spec(by_problem[p], worlds[p], labels, problems.robot.radii, near)
+            for p in chosen
+        ]
         reason = write_filmstrips(specs, [os.path.join(out_dir, names[p]) for p in chosen])
         if reason is None:
             out += [names[p] for p in chosen]
     if summary:
         if not filmstrips:
             reason = switched_off or "not rendered (filmstrips=False)"
-        _append_summary(os.path.join(out_dir, "summary.md"), chosen if reason is None else [],
-                        names, len(by_problem), near, reason)
+        _append_summary(
+            os.path.join(out_dir, "summary.md"),
+            chosen if reason is None else [],
+            names,
+            len(by_problem),
+            near,
+            reason,
+        )
     return out
 
 
-def _append_summary(path: str, shown: Sequence[str], names: Mapping[str, str], total: int,
-                    near: float, reason: str | None) -> None:
-    lines = ["", "## Motion", "",
-             f"- 3-D viewer: open `{PAGE}` in a browser (one file, works from disk, no "
-             "network), or run `chomp-jax view <this folder>`: every problem, planners "
-             "toggled, animated with a time slider.",
-             "- Filmstrips: key frames evenly spaced in time (start and end included), one row "
-             "per planner; collision spheres in the planner's colour, red where one penetrates "
-             f"an obstacle or the robot, orange where it is nearer than {near:g} to an "
-             "obstacle (the planners' smallest clearance)."]
+def _append_summary(
+    path: str,
+    shown: Sequence[str],
+    names: Mapping[str, str],
+    total: int,
+    near: float,
+    reason: str | None,
+) -> None:
+    lines = [
+        "",
+        "## Motion",
+        "",
+        f"- 3-D viewer: open `{PAGE}` in a browser (one file, works from disk, no "
+        "network), or run `chomp-jax view <this folder>`: every problem, planners "
+        "toggled, animated with a time slider.",
+        "- Filmstrips: key frames evenly spaced in time (start and end included), one row "
+        "per planner; collision spheres in the planner's colour, red where one penetrates "
+        f"an obstacle or the robot, orange where it is nearer than {near:g} to an "
+        "obstacle (the planners' smallest clearance).",
+    ]
     if reason is not None:
         lines.append(f"- No filmstrips: {reason}.")
     elif len(shown) < total:
-        lines.append(f"- Filmstrips of {len(shown)} of the {total} problems (those with a "
-                     f"failed planner first); the viewer shows all {total}.")
+        lines.append(
+            f"- Filmstrips of {len(shown)} of the {total} problems (those with a "
+            f"failed planner first); the viewer shows all {total}."
+        )
     lines.append("")
     for p in shown[:SHOWN_IN_SUMMARY]:
         lines += [f"![{p}]({names[p]})", ""]

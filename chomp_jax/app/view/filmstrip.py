@@ -34,8 +34,14 @@ from chomp_jax.app.view.page import camera_angles, highlight_distance, scene_ite
 BACKENDS = ("egl", "osmesa")
 """``MUJOCO_GL`` values tried in order."""
 
-PALETTE = ((0.16, 0.42, 0.78), (0.20, 0.63, 0.25), (0.58, 0.33, 0.75), (0.10, 0.65, 0.70),
-           (0.55, 0.45, 0.25), (0.85, 0.45, 0.70))
+PALETTE = (
+    (0.16, 0.42, 0.78),
+    (0.20, 0.63, 0.25),
+    (0.58, 0.33, 0.75),
+    (0.10, 0.65, 0.70),
+    (0.55, 0.45, 0.25),
+    (0.85, 0.45, 0.70),
+)
 """Planner colours (the viewer's)."""
 
 NEAR_RGB = (1.0, 0.62, 0.05)
@@ -44,8 +50,14 @@ _FOVY = 45.0  # MuJoCo's default free-camera field of view (degrees)
 _CHILD = os.path.join(os.path.dirname(os.path.abspath(__file__)), "render_child.py")
 
 
-def problem_spec(motions: Sequence[Motion], world: Any, labels: Sequence[str], radii: Any,
-                 near: float, frames: int = 5) -> dict[str, Any]:
+def problem_spec(
+    motions: Sequence[Motion],
+    world: Any,
+    labels: Sequence[str],
+    radii: Any,
+    near: float,
+    frames: int = 5,
+) -> dict[str, Any]:
     """What the child process draws for one problem (JSON-able).
 
     Args:
@@ -67,28 +79,47 @@ def problem_spec(motions: Sequence[Motion], world: Any, labels: Sequence[str], r
     for m in motions:
         f = len(m.time)
         idx = np.unique(np.linspace(0, f - 1, frames).round().astype(int))
-        base = PALETTE[list(labels).index(m.label) % len(PALETTE)] if m.label in labels \
-            else PALETTE[0]
+        base = (
+            PALETTE[list(labels).index(m.label) % len(PALETTE)] if m.label in labels else PALETTE[0]
+        )
         d = highlight_distance(m)
-        colours = np.where((d < 0)[..., None], HIT_RGB,
-                           np.where((d < near)[..., None], NEAR_RGB, base))
-        rows.append({"label": m.label, "status": "ok" if m.success else m.status,
-                     "timed": m.timed, "time": [float(m.time[i]) for i in idx],
-                     "centers": np.asarray(m.centers)[idx].tolist(),
-                     "colours": colours[idx].tolist(),
-                     "tips": np.swapaxes(np.asarray(m.tips), 0, 1).tolist(),  # (K, F, 3)
-                     "rgb": list(base)})
+        colours = np.where(
+            (d < 0)[..., None], HIT_RGB, np.where((d < near)[..., None], NEAR_RGB, base)
+        )
+        rows.append(
+            {
+                "label": m.label,
+                "status": "ok" if m.success else m.status,
+                "timed": m.timed,
+                "time": [float(m.time[i]) for i in idx],
+                "centers": np.asarray(m.centers)[idx].tolist(),
+                "colours": colours[idx].tolist(),
+                "tips": np.swapaxes(np.asarray(m.tips), 0, 1).tolist(),  # (K, F, 3)
+                "rgb": list(base),
+            }
+        )
     az, el = camera_angles(motions)
-    return {"problem": motions[0].problem, "scene": scene_items(world), "rows": rows,
-            "radii": np.asarray(radii, np.float64).tolist(),
-            "camera": {"lookat": ((lo + hi) / 2).tolist(),
-                       "distance": radius / math.sin(math.radians(_FOVY / 2)) * 1.05,
-                       "azimuth": math.degrees(az) + 180.0, "elevation": -math.degrees(el)}}
+    return {
+        "problem": motions[0].problem,
+        "scene": scene_items(world),
+        "rows": rows,
+        "radii": np.asarray(radii, np.float64).tolist(),
+        "camera": {
+            "lookat": ((lo + hi) / 2).tolist(),
+            "distance": radius / math.sin(math.radians(_FOVY / 2)) * 1.05,
+            "azimuth": math.degrees(az) + 180.0,
+            "elevation": -math.degrees(el),
+        },
+    }
 
 
-def write_filmstrips(specs: Sequence[Mapping[str, Any]], paths: Sequence[str],
-                     width: int = 320, height: int = 320, timeout: float = 600.0
-                     ) -> str | None:
+def write_filmstrips(
+    specs: Sequence[Mapping[str, Any]],
+    paths: Sequence[str],
+    width: int = 320,
+    height: int = 320,
+    timeout: float = 600.0,
+) -> str | None:
     """Render filmstrips in a child process, trying each OpenGL platform of ``BACKENDS``.
 
     Args:
@@ -106,15 +137,27 @@ def write_filmstrips(specs: Sequence[Mapping[str, Any]], paths: Sequence[str],
     with tempfile.TemporaryDirectory() as tmp:
         spec_file = os.path.join(tmp, "filmstrips.json")
         with open(spec_file, "w", encoding="utf-8") as fh:
-            json.dump({"specs": list(specs), "paths": [os.path.abspath(p) for p in paths],
-                       "width": width, "height": height}, fh)
+            json.dump(
+                {
+                    "specs": list(specs),
+                    "paths": [os.path.abspath(p) for p in paths],
+                    "width": width,
+                    "height": height,
+                },
+                fh,
+            )
         reasons = []
         for backend in BACKENDS:
             env = dict(os.environ, MUJOCO_GL=backend)
             env.pop("PYOPENGL_PLATFORM", None)
             try:
-                out = subprocess.run([sys.executable, _CHILD, spec_file],
-                                     env=env, capture_output=True, text=True, timeout=timeout)
+                out = subprocess.run(
+                    [sys.executable, _CHILD, spec_file],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    timeout=timeout,
+                )
             except subprocess.TimeoutExpired:
                 reasons.append(f"{backend}: timed out after {timeout:.0f} s")
                 continue

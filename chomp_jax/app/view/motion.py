@@ -120,9 +120,9 @@ def _frame_fn(robot: Any, tips_: tuple[str, ...], mjx: bool) -> Any:
     return _xla.cpu_jit(fn, mjx=mjx)
 
 
-def frame_configurations(record: Mapping[str, Any], table: np.ndarray | None,
-                         dof: int, max_frames: int = MAX_FRAMES
-                         ) -> tuple[bool, np.ndarray, np.ndarray]:
+def frame_configurations(
+    record: Mapping[str, Any], table: np.ndarray | None, dof: int, max_frames: int = MAX_FRAMES
+) -> tuple[bool, np.ndarray, np.ndarray]:
     """Frame times and configurations of one result.
 
     Args:
@@ -138,7 +138,7 @@ def frame_configurations(record: Mapping[str, Any], table: np.ndarray | None,
     """
     if table is not None and len(table) >= 2:
         t = np.asarray(table[:, 0], np.float64)
-        pos = np.asarray(table[:, 1:1 + dof], np.float64)
+        pos = np.asarray(table[:, 1 : 1 + dof], np.float64)
         n = min(len(t), max_frames)
         times = np.linspace(t[0], t[-1], n)
         q = np.stack([np.interp(times, t, pos[:, j]) for j in range(dof)], axis=1)
@@ -149,9 +149,12 @@ def frame_configurations(record: Mapping[str, Any], table: np.ndarray | None,
     return False, np.linspace(0.0, 1.0, len(q)), q
 
 
-def run_motions(problems: Any, records: Sequence[Mapping[str, Any]],
-                tables: Mapping[str, np.ndarray] | None = None,
-                max_frames: int = MAX_FRAMES) -> list[Motion]:
+def run_motions(
+    problems: Any,
+    records: Sequence[Mapping[str, Any]],
+    tables: Mapping[str, np.ndarray] | None = None,
+    max_frames: int = MAX_FRAMES,
+) -> list[Motion]:
     """The motions of a run's solved results, in record order.
 
     Args:
@@ -174,16 +177,29 @@ def run_motions(problems: Any, records: Sequence[Mapping[str, Any]],
         if r.get("trajectory") is None or r["problem"] not in index:
             continue
         label = r.get("label", r["planner"])
-        timed, times, q = frame_configurations(r, tables.get(f"{label}/{r['problem']}"),
-                                               robot.dof, max_frames)
+        timed, times, q = frame_configurations(
+            r, tables.get(f"{label}/{r['problem']}"), robot.dof, max_frames
+        )
         f = len(q)
         padded = np.concatenate([q, np.repeat(q[-1:], max_frames - f, axis=0)]).astype(dtype)
-        centers, world_d, self_d, tip = (np.asarray(a)[:f] for a in
-                                         fn(problems.world(index[r["problem"]]), padded))
+        centers, world_d, self_d, tip = (
+            np.asarray(a)[:f] for a in fn(problems.world(index[r["problem"]]), padded)
+        )
         md = r.get("min_distance")
-        out.append(Motion(problem=r["problem"], label=label, status=str(r.get("status")),
-                          success=bool(r.get("success")),
-                          min_distance=float("nan") if md is None else float(md),
-                          timed=timed, time=times, q=q, centers=centers, world=world_d,
-                          self_=self_d, tips=tip))
+        out.append(
+            Motion(
+                problem=r["problem"],
+                label=label,
+                status=str(r.get("status")),
+                success=bool(r.get("success")),
+                min_distance=float("nan") if md is None else float(md),
+                timed=timed,
+                time=times,
+                q=q,
+                centers=centers,
+                world=world_d,
+                self_=self_d,
+                tips=tip,
+            )
+        )
     return out

@@ -47,7 +47,7 @@ def read_manifest(path: str) -> dict[str, Any]:
     with open(path, encoding="utf-8") as fh:
         text = fh.read()
     start = text.index(_MANIFEST_TAG) + len(_MANIFEST_TAG)
-    return json.loads(text[start:text.index("</script>", start)])
+    return json.loads(text[start : text.index("</script>", start)])
 
 
 def _script_json(obj: Any) -> str:
@@ -77,8 +77,14 @@ def scene_items(world: Any) -> list[dict[str, Any]]:
     """
     out = []
     for g in world_geoms(world):
-        out.append({"kind": g["name"].rsplit("_", 1)[0], "pos": _round(g["pos"]),
-                    "quat": _round(g["quat"], 6), "size": _round(g["size"])})
+        out.append(
+            {
+                "kind": g["name"].rsplit("_", 1)[0],
+                "pos": _round(g["pos"]),
+                "quat": _round(g["quat"], 6),
+                "size": _round(g["size"]),
+            }
+        )
     return out
 
 
@@ -101,11 +107,19 @@ def encode_motion(m: Motion) -> dict[str, Any]:
     grid = np.round((c - origin) / scale).astype(np.int16)
     lim = 32767 * DIST_UNIT
     d = np.clip(highlight_distance(m), -lim, lim) / DIST_UNIT
-    return {"label": m.label, "status": m.status, "success": m.success,
-            "min_distance": None if math.isnan(m.min_distance) else round(m.min_distance, 5),
-            "timed": m.timed, "time": _round(m.time, 4), "origin": origin.tolist(),
-            "scale": scale, "centers": _b64_int16(grid), "dist": _b64_int16(np.round(d)),
-            "tips": [_round(m.tips[:, k].reshape(-1), 4) for k in range(m.tips.shape[1])]}
+    return {
+        "label": m.label,
+        "status": m.status,
+        "success": m.success,
+        "min_distance": None if math.isnan(m.min_distance) else round(m.min_distance, 5),
+        "timed": m.timed,
+        "time": _round(m.time, 4),
+        "origin": origin.tolist(),
+        "scale": scale,
+        "centers": _b64_int16(grid),
+        "dist": _b64_int16(np.round(d)),
+        "tips": [_round(m.tips[:, k].reshape(-1), 4) for k in range(m.tips.shape[1])],
+    }
 
 
 def camera_angles(motions: Sequence[Motion]) -> tuple[float, float]:
@@ -133,8 +147,15 @@ def _asset(name: str) -> str:
     return resources.files("chomp_jax.app.view").joinpath("static", name).read_text("utf-8")
 
 
-def write_view(path: str, motions: Sequence[Motion], worlds: Mapping[str, Any],
-               robot_radii: Any, labels: Sequence[str], near: float, title: str) -> str:
+def write_view(
+    path: str,
+    motions: Sequence[Motion],
+    worlds: Mapping[str, Any],
+    robot_radii: Any,
+    labels: Sequence[str],
+    near: float,
+    title: str,
+) -> str:
     """Write the viewer page.
 
     Args:
@@ -156,19 +177,30 @@ def write_view(path: str, motions: Sequence[Motion], worlds: Mapping[str, Any],
     entries, blocks = [], []
     for pid, group in by_problem.items():
         group = sorted(group, key=lambda m: order.get(m.label, len(order)))
-        payload = {"id": pid, "scene": scene_items(worlds[pid]),
-                   "motions": [encode_motion(m) for m in group]}
-        blocks.append(f"<script>chompViewRaw[{_script_json(pid)}] = {_script_json(payload)};"
-                      "</script>\n")
+        payload = {
+            "id": pid,
+            "scene": scene_items(worlds[pid]),
+            "motions": [encode_motion(m) for m in group],
+        }
+        blocks.append(
+            f"<script>chompViewRaw[{_script_json(pid)}] = {_script_json(payload)};</script>\n"
+        )
         entries.append({"id": pid, "summary": _summary(group)})
     az, el = camera_angles(motions)
-    manifest = {"title": title, "labels": list(labels), "problems": entries,
-                "robot": {"radii": _round(robot_radii, 5)}, "near": float(near),
-                "dist_unit": DIST_UNIT, "camera": {"azimuth": az, "elevation": el}}
+    manifest = {
+        "title": title,
+        "labels": list(labels),
+        "problems": entries,
+        "robot": {"radii": _round(robot_radii, 5)},
+        "near": float(near),
+        "dist_unit": DIST_UNIT,
+        "camera": {"azimuth": az, "elevation": el},
+    }
     html = _asset("index.html")
     html = html.replace("/*MANIFEST*/", _script_json(manifest))
-    html = html.replace("<!--DATA-->", "<script>window.chompViewRaw = {};</script>\n"
-                        + "".join(blocks))
+    html = html.replace(
+        "<!--DATA-->", "<script>window.chompViewRaw = {};</script>\n" + "".join(blocks)
+    )
     html = html.replace("/*VIEWER*/", _asset("viewer.js"))
     tmp = path + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:

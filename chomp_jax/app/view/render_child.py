@@ -17,8 +17,13 @@ import numpy as np
 
 SHADOW_SIZE = 1024  # shadow map resolution (pixels)
 _BG = "0.97 0.97 0.98"
-_TYPES = {"spheres": "sphere", "boxes": "box", "cylinders": "cylinder", "capsules": "capsule",
-          "planes": "plane"}
+_TYPES = {
+    "spheres": "sphere",
+    "boxes": "box",
+    "cylinders": "cylinder",
+    "capsules": "capsule",
+    "planes": "plane",
+}
 
 
 def _scene_xml(scene: Sequence[Mapping[str, Any]], width: int, height: int) -> str:
@@ -26,20 +31,26 @@ def _scene_xml(scene: Sequence[Mapping[str, Any]], width: int, height: int) -> s
     for g in scene:
         size = list(g["size"]) if g["kind"] != "planes" else [0, 0, 0.05]
         rgba = "0.8 0.8 0.82 1" if g["kind"] == "planes" else "0.62 0.64 0.68 1"
-        geoms.append(f'<geom type="{_TYPES[g["kind"]]}" size="{" ".join(map(str, size))}" '
-                     f'pos="{" ".join(map(str, g["pos"]))}" '
-                     f'quat="{" ".join(map(str, g["quat"]))}" rgba="{rgba}"/>')
-    return (f'<mujoco><asset><texture type="skybox" builtin="flat" rgb1="{_BG}" rgb2="{_BG}" '
-            'width="8" height="8"/></asset>'
-            f'<visual><global offwidth="{width}" offheight="{height}"/>'
-            f'<quality shadowsize="{SHADOW_SIZE}"/><headlight ambient="0.35 0.35 0.35" '
-            'diffuse="0.5 0.5 0.5"/></visual><worldbody>'
-            '<light directional="true" pos="0 0 5" dir="-0.3 -0.2 -1" diffuse="0.5 0.5 0.5"/>'
-            + "".join(geoms) + "</worldbody></mujoco>")
+        geoms.append(
+            f'<geom type="{_TYPES[g["kind"]]}" size="{" ".join(map(str, size))}" '
+            f'pos="{" ".join(map(str, g["pos"]))}" '
+            f'quat="{" ".join(map(str, g["quat"]))}" rgba="{rgba}"/>'
+        )
+    return (
+        f'<mujoco><asset><texture type="skybox" builtin="flat" rgb1="{_BG}" rgb2="{_BG}" '
+        'width="8" height="8"/></asset>'
+        f'<visual><global offwidth="{width}" offheight="{height}"/>'
+        f'<quality shadowsize="{SHADOW_SIZE}"/><headlight ambient="0.35 0.35 0.35" '
+        'diffuse="0.5 0.5 0.5"/></visual><worldbody>'
+        '<light directional="true" pos="0 0 5" dir="-0.3 -0.2 -1" diffuse="0.5 0.5 0.5"/>'
+        + "".join(geoms)
+        + "</worldbody></mujoco>"
+    )
 
 
-def _add_geoms(mujoco: Any, scn: Any, row: Mapping[str, Any], k: int, radii: Sequence[float],
-               width: float) -> None:
+def _add_geoms(
+    mujoco: Any, scn: Any, row: Mapping[str, Any], k: int, radii: Sequence[float], width: float
+) -> None:
     """Append the tip paths (capsules) and frame ``k``'s collision spheres to a scene."""
     eye = np.eye(3).ravel()
     for tip in row["tips"]:
@@ -47,25 +58,38 @@ def _add_geoms(mujoco: Any, scn: Any, row: Mapping[str, Any], k: int, radii: Seq
             if scn.ngeom >= scn.maxgeom:
                 return
             g = scn.geoms[scn.ngeom]
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), eye,
-                                np.array([*row["rgb"], 1.0], np.float32))
-            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.asarray(a),
-                                 np.asarray(b))
+            mujoco.mjv_initGeom(
+                g,
+                mujoco.mjtGeom.mjGEOM_CAPSULE,
+                np.zeros(3),
+                np.zeros(3),
+                eye,
+                np.array([*row["rgb"], 1.0], np.float32),
+            )
+            mujoco.mjv_connector(
+                g, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.asarray(a), np.asarray(b)
+            )
             scn.ngeom += 1
     for p, r, rgb in zip(row["centers"][k], radii, row["colours"][k], strict=True):
         if scn.ngeom >= scn.maxgeom:
             return
-        mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE,
-                            np.array([max(r, 0.004), 0, 0]), np.asarray(p), eye,
-                            np.array([*rgb, 1.0], np.float32))
+        mujoco.mjv_initGeom(
+            scn.geoms[scn.ngeom],
+            mujoco.mjtGeom.mjGEOM_SPHERE,
+            np.array([max(r, 0.004), 0, 0]),
+            np.asarray(p),
+            eye,
+            np.array([*rgb, 1.0], np.float32),
+        )
         scn.ngeom += 1
 
 
 _TOP, _LEFT, _GAP = 24, 20, 4  # mosaic margins (pixels): title above, row labels left
 
 
-def _render(specs: Sequence[Mapping[str, Any]], paths: Sequence[str], width: int,
-            height: int) -> None:
+def _render(
+    specs: Sequence[Mapping[str, Any]], paths: Sequence[str], width: int, height: int
+) -> None:
     """Draw every spec to its PNG (runs in the child process, ``MUJOCO_GL`` set).
 
     The frames are rendered by MuJoCo and tiled into one image, labelled with Pillow
@@ -88,8 +112,9 @@ def _render(specs: Sequence[Mapping[str, Any]], paths: Sequence[str], width: int
         cam.distance, cam.azimuth, cam.elevation = c["distance"], c["azimuth"], c["elevation"]
         rows = spec["rows"]
         cols = max(len(r["time"]) for r in rows)
-        mosaic = np.empty((_TOP + len(rows) * (height + _GAP), _LEFT + cols * (width + _GAP), 3),
-                          np.uint8)
+        mosaic = np.empty(
+            (_TOP + len(rows) * (height + _GAP), _LEFT + cols * (width + _GAP), 3), np.uint8
+        )
         mosaic[:] = bg
         texts = []
         with mujoco.Renderer(model, height, width) as renderer:
@@ -97,10 +122,9 @@ def _render(specs: Sequence[Mapping[str, Any]], paths: Sequence[str], width: int
                 y = _TOP + i * (height + _GAP)
                 for k, t in enumerate(row["time"]):
                     renderer.update_scene(data, camera=cam)
-                    _add_geoms(mujoco, renderer.scene, row, k, spec["radii"],
-                               0.003 * c["distance"])
+                    _add_geoms(mujoco, renderer.scene, row, k, spec["radii"], 0.003 * c["distance"])
                     x = _LEFT + k * (width + _GAP)
-                    mosaic[y:y + height, x:x + width] = renderer.render()
+                    mosaic[y : y + height, x : x + width] = renderer.render()
                     text = f"t = {t:.2f} s" if row["timed"] else f"s = {t:.2f}"
                     texts.append((x + 4, y + 3, text))
         image = Image.fromarray(mosaic)
