@@ -38,9 +38,9 @@ FILMSTRIP_PREFIX = "filmstrip_"
 characters other than letters, digits, ``.``, ``-`` and ``_`` as ``_``)."""
 
 MAX_FILMSTRIPS = 24
-"""Most filmstrips a run renders (problems with a failed planner first, then in run order);
-the viewer shows every problem. Rendering is software OpenGL on a CPU machine, a few tenths
-of a second per frame."""
+"""Most filmstrips a run renders (problems with a failed planner first, then in run order):
+rendering without a GPU is software OpenGL, so a run of hundreds of problems would spend
+longer on pictures than on planning; the viewer shows every problem."""
 
 FILMSTRIPS_ENV = "CHOMP_JAX_FILMSTRIPS"
 """Environment variable: ``0`` switches the filmstrips of runs off (``write_run_views``)."""
