@@ -444,19 +444,38 @@ def full(problem: Problem, q: np.ndarray) -> np.ndarray:
     return np.concatenate([s, q, g], axis=-2)
 
 
-def smooth_limit_correction(q, kinv, lower, upper, num_passes: int = 8):
-    """Subtract scaled columns of K⁻¹ through the worst violation of each joint, then clip."""
+def smooth_limit_correction(q, kinv, lower, upper, num_passes: int = 8, start=None, goal=None):
+    """Subtract scaled K⁻¹ bumps through the worst violation of each joint, then clip.
+
+    With ``start`` and ``goal``, the natural spline through the waypoints (SciPy's
+    ``CubicSpline``) at 1/8 … 7/8 of every segment is kept 1e-4 of the range inside too,
+    by the bump K⁻¹a of the point's weights a on the interior waypoints.
+    """
+    from scipy.interpolate import CubicSpline
+
     span = np.where(np.isfinite(upper - lower), upper - lower, 0.0)
-    lo, hi = lower + 1e-6 * span, upper - 1e-6 * span
-    cols = np.arange(q.shape[1])
+    n, dof = q.shape
+    rows, offset, margin = np.eye(n), np.zeros((n, dof)), np.tile(1e-6 * span, (n, 1))
+    if start is not None:
+        frac = np.arange(1, 8) / 8.0
+        s = (np.arange(n + 1)[:, None] + frac[None, :]).ravel() / (n + 1)
+        smap = CubicSpline(np.linspace(0, 1, n + 2), np.eye(n + 2), bc_type="natural")(s)
+        rows = np.concatenate([rows, smap[:, 1:-1]])
+        offset = np.concatenate([offset, np.outer(smap[:, 0], start)
+                                 + np.outer(smap[:, -1], goal)])
+        margin = np.concatenate([margin, np.tile(1e-4 * span, (len(s), 1))])
+    lo, hi = lower + margin, upper - margin
+    cols = np.arange(dof)
     for _ in range(num_passes):
-        viol = q - np.clip(q, lo, hi)
+        p = rows @ q + offset
+        viol = p - np.clip(p, lo, hi)
         if not viol.any():  # nothing violates: the remaining passes are the identity
             break
-        t_star = np.argmax(np.abs(viol), axis=0)
-        v = viol[t_star, cols]
-        bump = kinv[:, t_star]
-        q = q - bump * (v / bump[t_star, cols])[None, :]
+        r_star = np.argmax(np.abs(viol), axis=0)
+        v = viol[r_star, cols]
+        bump = kinv @ rows[r_star].T  # (n, dof): column j is K⁻¹ a_{r*_j}
+        peak = np.einsum("jn,nj->j", rows[r_star], bump)
+        q = q - bump * (v / peak)[None, :]
     return np.clip(q, lower, upper)
 
 
@@ -479,7 +498,8 @@ def chomp_step(cfg: Any, problem: Problem, metric: Metric, q: np.ndarray):
     step = scipy.linalg.solveh_banded(metric.k_ab, grad, lower=True) * float(cfg.step_size)
     peak = np.max(np.abs(step))
     step = step * min(1.0, float(cfg.max_update) / max(peak, 1e-30))
-    q = smooth_limit_correction(q - step, metric.kinv, problem.robot.lower, problem.robot.upper)
+    q = smooth_limit_correction(q - step, metric.kinv, problem.robot.lower, problem.robot.upper,
+                                start=problem.start, goal=problem.goal)
     return q, cost
 
 
@@ -563,7 +583,7 @@ def stomp_step(cfg: Any, problem: Problem, metric: Metric, state: StompState,
     update = scipy.linalg.solveh_banded(metric.k_ab, delta * state.col_scale[:, None],
                                         lower=True)
     q = smooth_limit_correction(state.q + update, metric.kinv, problem.robot.lower,
-                                problem.robot.upper)
+                                problem.robot.upper, start=problem.start, goal=problem.goal)
     keep = np.argsort(np.sum(costs, axis=1), kind="stable")[: cfg.num_reuse]
     new = StompState(q, state.scale * float(cfg.noise_decay), rollouts[keep], costs[keep],
                      mean_cost, state.col_scale, state.noise_norm)

@@ -85,7 +85,9 @@ def test_chomp_step_matches_library(tight, max_update):
     np.testing.assert_allclose(cost_ref, float(cost_lib), rtol=TOL)
     assert np.max(np.abs(q_ref - q0)) > 1e-3  # the step really moved
     if tight:
-        assert abs(q_ref[:, 1].max() - 0.32) < 1e-5  # the limit correction was active
+        # The limit correction was active: the peak lands on the limit, less the margin
+        # that keeps the spline through the waypoints inside it.
+        assert 0.32 - 1e-3 < q_ref[:, 1].max() <= 0.32
 
 
 def test_chomp_gradient_matches_autodiff():

@@ -108,8 +108,10 @@ class Chomp(Planner):
         else:
             raise ValueError(f"Chomp.variant must be 'covariant' or 'optax', "
                              f"got {self.variant!r}")
+        # The spline through the waypoints (the checked curve) is kept inside the limits too.
         q = smooth_limit_correction(
-            state.q + updates, metric.kinv, ctx.problem.robot.lower, ctx.problem.robot.upper)
+            state.q + updates, metric.kinv, ctx.problem.robot.lower, ctx.problem.robot.upper,
+            start=ctx.problem.start, goal=ctx.problem.goal)
         return ChompState(q, opt_state, cost), cost
 
 

@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from chomp_jax.linalg import cho_solve_banded
 from chomp_jax.smoothness import difference_matrix, smoothness_metric
@@ -71,8 +72,39 @@ def _factor_from_root(num_waypoints: int, weights: jax.Array, k_ab: jax.Array) -
     return jnp.stack(bands).astype(dtype)  # ab[off, j] = L[j + off, j] = R[j, j + off]
 
 
+SPLINE_LIMIT_FRACTIONS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
+"""Points of every segment (as fractions of it) at which ``smooth_limit_correction`` also
+keeps the natural C² spline through the waypoints inside the limits when it is given the
+endpoints: that spline is the curve the fine check validates, and it overshoots a limit
+between two waypoints that lie on it (its largest excursion on a segment lies near these
+points)."""
+
+SPLINE_LIMIT_MARGIN = 1e-4
+"""Share of a joint's range by which ``smooth_limit_correction`` keeps the spline's points
+at ``SPLINE_LIMIT_FRACTIONS`` inside its limits (the waypoints keep 1e-6 of it): the spline
+can still rise slightly between those points, and the fine check allows nothing beyond a
+limit."""
+
+
+def spline_sample_map(num_waypoints: int, fractions=SPLINE_LIMIT_FRACTIONS) -> np.ndarray:
+    """(M, T) linear map from the T waypoints to the spline's values between them.
+
+    Row ``k · len(fractions) + i`` is the natural cubic spline on uniform knots
+    s_j = j / (T − 1) (``chomp_jax.timing.fit_spline``, the fine check's curve) at
+    s = (k + fractions[i]) / (T − 1): the spline is linear in the waypoints, so the values
+    are ``map @ waypoints``. Built with SciPy (``CubicSpline``, ``bc_type="natural"``) on
+    the host, at trace time.
+    """
+    from scipy.interpolate import CubicSpline
+
+    knots = np.linspace(0.0, 1.0, num_waypoints)
+    s = (np.arange(num_waypoints - 1)[:, None] + np.asarray(fractions)[None, :]).ravel()
+    return CubicSpline(knots, np.eye(num_waypoints), bc_type="natural")(s / (num_waypoints - 1))
+
+
 def smooth_limit_correction(
-    q: jax.Array, kinv: jax.Array, lower: jax.Array, upper: jax.Array, num_passes: int = 8
+    q: jax.Array, kinv: jax.Array, lower: jax.Array, upper: jax.Array, num_passes: int = 8,
+    start: jax.Array | None = None, goal: jax.Array | None = None,
 ) -> jax.Array:
     """Bring waypoints inside joint limits by adding smooth K⁻¹ bumps (not by clipping).
 
@@ -85,32 +117,59 @@ def smooth_limit_correction(
     feasible batch — the usual case — costs one check instead of the passes); a final clip
     removes what is left (rounding-sized after the passes).
 
+    With ``start`` and ``goal`` the points of the natural spline through the waypoints at
+    ``SPLINE_LIMIT_FRACTIONS`` of every segment are corrected too (the spline is the curve
+    the fine check validates; it overshoots a limit between waypoints that lie on it): each
+    is a fixed linear combination aᵀ[start; q; goal] of the waypoints
+    (``spline_sample_map``), and the smoothest deformation that moves it is K⁻¹a (over the
+    interior waypoints), scaled so that the point lands on the limit. For a waypoint, a is
+    a unit vector and the bump is the column of K⁻¹ above.
+
     Args:
       q: (n, dof) interior waypoints.
       kinv: (n, n) K⁻¹ (``Metric.kinv``).
       lower: (dof,) limits (−inf allowed).
       upper: (dof,) limits (+inf allowed).
       num_passes: static number of correction passes.
+      start: optional (dof,) first waypoint (with ``goal``: correct the spline too).
+      goal: optional (dof,) last waypoint.
 
     Returns:
       (n, dof) corrected waypoints.
     """
     span = jnp.where(jnp.isfinite(upper - lower), upper - lower, 0.0)
-    margin = 1e-6 * span
-    lo, hi = lower + margin, upper - margin
     cols = jnp.arange(q.shape[1])
+    n = q.shape[0]
+    margin = jnp.broadcast_to(1e-6 * span, (n, q.shape[1]))
+    if start is None or goal is None:
+        rows = jnp.eye(n, dtype=q.dtype)  # the waypoints themselves
+        offset = jnp.zeros((n, q.shape[1]), q.dtype)
+    else:
+        smap = jnp.asarray(spline_sample_map(n + 2), q.dtype)  # (M, n + 2)
+        rows = jnp.concatenate([jnp.eye(n, dtype=q.dtype), smap[:, 1:-1]])  # (n + M, n)
+        offset = jnp.concatenate([
+            jnp.zeros((n, q.shape[1]), q.dtype),
+            smap[:, :1] * start[None, :] + smap[:, -1:] * goal[None, :]])
+        margin = jnp.concatenate([
+            margin, jnp.broadcast_to(SPLINE_LIMIT_MARGIN * span, (smap.shape[0], q.shape[1]))])
+    lo, hi = lower + margin, upper - margin  # (R, dof)
+    bumps = rows @ kinv  # (R, n): row r is (K⁻¹ a_r)ᵀ, the bump that moves point r
+    peaks = jnp.sum(bumps * rows, axis=1)  # (R,): a_rᵀ K⁻¹ a_r, how far point r moves
+
+    def points(q):
+        return rows @ q + offset
 
     def violates(q):
-        return jnp.any((q < lo) | (q > hi))
+        p = points(q)
+        return jnp.any((p < lo) | (p > hi))
 
     def one_pass(carry):
         q, i = carry
-        viol = q - jnp.clip(q, lo, hi)  # (n, dof); zero where inside
-        t_star = jnp.argmax(jnp.abs(viol), axis=0)  # (dof,)
-        v = viol[t_star, cols]  # (dof,)
-        bump = kinv[:, t_star]  # (n, dof): column j is K⁻¹ e_{t*_j}
-        peak = bump[t_star, cols]
-        return q - bump * (v / peak)[None, :], i + 1
+        p = points(q)
+        viol = p - jnp.clip(p, lo, hi)  # (R, dof); zero where inside
+        r_star = jnp.argmax(jnp.abs(viol), axis=0)  # (dof,)
+        v = viol[r_star, cols]  # (dof,)
+        return q - bumps[r_star].T * (v / peaks[r_star])[None, :], i + 1
 
     q, _ = jax.lax.while_loop(
         lambda c: (c[1] < num_passes) & violates(c[0]), one_pass, (q, jnp.asarray(0, jnp.int32))

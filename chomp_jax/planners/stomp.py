@@ -152,9 +152,9 @@ class Stomp(Planner):
         prob = weights / jnp.sum(weights, axis=0)  # (K, n)
         delta = jnp.sum(prob[:, :, None] * eps, axis=0)  # (n, dof)
         update = cho_solve_banded(metric.chol, delta * state.col_scale[:, None])  # M δθ
-        q = smooth_limit_correction(
-            state.q + update, metric.kinv, problem.robot.lower, problem.robot.upper
-        )
+        q = smooth_limit_correction(  # the checked spline through the waypoints too
+            state.q + update, metric.kinv, problem.robot.lower, problem.robot.upper,
+            start=problem.start, goal=problem.goal)
 
         # The num_reuse cheapest rollouts, ties to the lower index (as a stable argsort;
         # NaN last), by lax.top_k rather than a full sort.
