@@ -110,7 +110,26 @@ def check_timed(ns):
     assert np.all(np.abs(v) <= np.asarray(spec.velocity) * (1 + 1e-3))
 
 
+def check_pose_goal(ns):
+    from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
+    from chomp_jax.robots.mujoco_robot import load_robot
+
+    r, goal = ns["posed"], ns["goal"]
+    assert bool(r.success) and ns["cj"].status_name(int(r.status)) == "success"
+    _, model = load_robot(os.path.join(SHARED_MBM, "panda"))
+    traj = np.asarray(r.trajectory, np.float64)
+    data = mujoco.MjData(model.mj_model)
+    data.qpos[:] = model.qpos(traj[-1])
+    mujoco.mj_kinematics(model.mj_model, data)
+    body = model.mj_model.body("panda_hand").id
+    err = np.linalg.norm(data.xpos[body] - np.asarray(goal.position, np.float64))
+    assert err <= 1e-3 and float(r.position_error) == pytest.approx(err, abs=1e-5)
+    dense = densify_path(traj, 0.005, "spline")
+    assert check_trajectory_mujoco(model, ns["problem"].world, dense)["valid"]
+
+
 CHECKS = {
+    "posed = solve(problem": check_pose_goal,
     "cj.solve_differentiable(p, cj.Chomp(obstacle_weight": check_gradient,
     "spec = cj.TimingSpec.from_limits(": check_timed,
     "solve = cj.jit_solve(num_waypoints=32, num_seeds=4)\nresult = solve(problem, cj.Chomp(), "
