@@ -33,6 +33,9 @@ from chomp_jax.solver.validate import validate_options, validate_problem
 
 PLANNER = cj.Chomp(obstacle_weight=1000.0, clearance=0.05, max_update=0.1, num_iterations=60)
 OPTS = dict(num_waypoints=16, num_seeds=2, check_points=128, seeding="local")
+POSE_OPTS = dict(num_goals=2, ik_options=(("num_seeds", 8),), **OPTS)
+# One compiled pose solve shared by the tests below (the suite is compile-bound).
+solve_pose = jax.jit(functools.partial(cj.solve, **POSE_OPTS))
 
 
 @pytest.fixture(scope="module")
@@ -73,14 +76,12 @@ def test_goal_kind_is_static_by_type(slider):
     assert cj.goal_kind(goal) == "pose" and cj.goal_kind((goal, goal)) == "pose"
 
 
-@pytest.mark.parametrize("strategy", ["sequential", "batch"])
-def test_pose_goal_reaches_the_pose_by_mujoco_c(slider, strategy):
+def test_pose_goal_reaches_the_pose_by_mujoco_c(slider):
     _, _, robot, model, problems = slider
     p = problems[0]
     target = np.array([1.0, -0.3, 0.0])
     goal = cj.PoseGoal.make("tool", target, position_tolerance=1e-3)  # position only
-    solve = jax.jit(functools.partial(cj.solve, goal_strategy=strategy, num_goals=2,
-                                      ik_options=dict(num_seeds=8), **OPTS))
+    solve = solve_pose  # the default strategy, sequential (batch: the joint-set tests)
     r = solve(with_goal(p, goal), PLANNER, jax.random.key(0))
     assert bool(r.success) and cj.status_name(int(r.status)) == "success"
     traj = np.asarray(r.trajectory)
@@ -140,13 +141,12 @@ def test_vmap_over_pose_problems_equals_a_loop(slider):
     goals = [cj.PoseGoal.make("tool", [1.0, y, 0.0]) for y in (-0.2, 0.25)]
     posed = [with_goal(p, g) for p, g in zip(problems, goals, strict=True)]
     stacked = stack_problems(posed)
-    solve = functools.partial(cj.solve, num_goals=2, ik_options=dict(num_seeds=8), **OPTS)
+    solve = functools.partial(cj.solve, **POSE_OPTS)
     keys = jax.random.split(jax.random.key(3), 2)
     batched = jax.jit(jax.vmap(solve, in_axes=(problem_axes(stacked), None, 0)))(
         stacked, PLANNER, keys)
-    one = jax.jit(solve)
     for i, p in enumerate(posed):
-        r = one(p, PLANNER, keys[i])
+        r = solve_pose(p, PLANNER, keys[i])
         np.testing.assert_allclose(np.asarray(batched.trajectory[i]), np.asarray(r.trajectory),
                                    atol=1e-5)
         assert bool(batched.success[i]) == bool(r.success)
