@@ -67,10 +67,13 @@ start or the last restart (up to ``GLOBAL_ATTEMPTS`` runs) while no seed is vali
 global path gave valid waypoints (seeds free at their waypoints can still cross a thin wall
 between them; a global search can fail)."""
 
-GLOBAL_RESOLUTION_FACTOR = 2
-"""The global stage checks its tree edges at this multiple of ``check_resolution`` (half the
-collision checks; its trees grow the same on the hard Panda scenes). Its path is then
-fine-checked at ``check_resolution``: one that fails is only a seed for the optimizer."""
+GLOBAL_RESOLUTION_FACTOR = 8
+"""The global stage checks its tree edges and shortcuts at this multiple of
+``check_resolution``. Its path is then fine-checked at ``check_resolution``: one that fails
+is only a seed for the optimizer, which pushes it clear. The edge checks are the stage's
+cost, so a coarser check is a proportionally cheaper search (most on arms with many joints,
+whose trees grow slowly); on the MotionBenchMaker Panda and Baxter scenes the solves ended
+the same as at 2 (``experiments/ab_defaults.py``)."""
 
 GLOBAL_MARGIN = 0.005
 """World clearance (m) the first global search keeps (``rrt_connect(margin=...)``, none at
