@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-SHADOW_SIZE = 1024  # shadow map resolution (pixels)
+SHADOW_SIZE = 0  # no shadow map: software OpenGL draws much faster without one
 _BG = "0.97 0.97 0.98"
 _TYPES = {
     "spheres": "sphere",
