@@ -50,7 +50,7 @@ against the scene's true boxes, cylinders and spheres, self pairs, joint limits)
 Times: each planner's own wall time per problem (``time.perf_counter``), median and p95
 over all problems of a set (failures included, the time they took).
 
-    python benchmarks/peers.py --quick        # 5 / 3 / 2 problems per easy / hard / Baxter scene
+    python benchmarks/peers.py --quick        # 5 / 3 / 1 problems per easy / hard / Baxter scene
     python benchmarks/peers.py                # 20 / 10 / 2 per scene (~20 min on 2 cores)
     python benchmarks/peers.py --limit 0      # every dev problem
     python benchmarks/peers.py --planners vamp chomp --sets panda_hard --limit 5
@@ -87,7 +87,7 @@ SETS = {
     "baxter": ("baxter", ("bookshelf_tall_easy", "bookshelf_tall_medium", "bookshelf_tall_hard")),
 }
 LIMITS = {
-    "quick": {"panda_easy": 5, "panda_hard": 3, "baxter": 2},
+    "quick": {"panda_easy": 5, "panda_hard": 3, "baxter": 1},
     "default": {"panda_easy": 20, "panda_hard": 10, "baxter": 2},
 }
 ISSUE_ACC = 15.0  # the issue's protocol: URDF velocity limits and 15 rad/s² on every joint
@@ -565,7 +565,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--planners", nargs="*", default=list(PLANNERS), choices=PLANNERS)
     ap.add_argument("--sets", nargs="*", default=list(SETS), choices=list(SETS))
-    ap.add_argument("--quick", action="store_true", help="5 / 3 / 2 problems per scene")
+    ap.add_argument(
+        "--quick", action="store_true", help="5 / 3 / 1 problems per easy / hard / Baxter scene"
+    )
     ap.add_argument(
         "--limit",
         type=int,
