@@ -5,13 +5,17 @@ joint goal, tolerance ``--position-tolerance`` m / ``--orientation-tolerance`` r
 planner never sees the joint goal. Per problem it runs, each jitted once:
 
 * ``chomp_jax.ik`` alone (timed: "IK time"),
-* ``chomp_jax.plan_to_pose`` (IK + K joint-goal solves in one ``vmap``; timed: "total"),
-* the request's joint-goal ``chomp_jax.solve`` (the baseline: same planner, 16 seeds,
-  default seeding, as ``configs/mbm_panda.yaml``) unless ``--no-baseline``,
+* ``chomp_jax.solve`` on the problem with the pose goal (IK, then the IK solutions as
+  joint-goal solves: ``--strategy`` sequential, the default, or batch; 16 seeds and default
+  seeding as ``configs/mbm_panda.yaml``; timed: "total"),
+* the request's joint-goal ``chomp_jax.solve`` (the baseline: same planner and options)
+  unless ``--no-baseline``, right after the pose solve of the same problem, so both see the
+  same machine load,
 
 and confirms every success independently: MuJoCo C ``mj_kinematics`` of the last waypoint
 for the pose, ``check_trajectory_mujoco`` on the trajectory densified to 0.005 rad for
-collisions and limits. Prints one row per scene (times are medians over the problems after
+collisions and limits (the natural spline through the waypoints, the curve ``solve``
+checks). Prints one row per scene (times are medians over the problems after
 the first, whose call compiles; the compile column is the first call of the three functions,
 once for all scenes).
 
@@ -113,12 +117,11 @@ def main(argv=None) -> int:
     parser.add_argument("--position-tolerance", type=float, default=1e-3)
     parser.add_argument("--orientation-tolerance", type=float, default=1e-2)
     parser.add_argument("--num-goals", type=int, default=4, help="IK solutions planned to")
-    parser.add_argument("--seeds-per-goal", type=int, default=4, help="solve seeds per goal")
+    parser.add_argument("--seeds-per-goal", type=int, default=16, help="solve seeds per goal")
     parser.add_argument("--ik-seeds", type=int, default=32)
-    parser.add_argument("--strategy", default="batch", choices=("batch", "sequential"))
+    parser.add_argument("--strategy", default="sequential", choices=("sequential", "batch"))
     parser.add_argument("--seeding", default=None,
-                        help="seeding of the solves (default: local for batch, auto for "
-                             "sequential)")
+                        help="seeding of the solves (default: solve's, auto)")
     parser.add_argument("--no-baseline", action="store_true")
     parser.add_argument("--random-poses", type=int, default=0,
                         help="time IK alone on this many random reachable poses")
@@ -132,22 +135,24 @@ def main(argv=None) -> int:
                        num_iterations=200)
     ik_options = dict(num_seeds=args.ik_seeds, num_solutions=args.num_goals)
     ik_fn = jax.jit(functools.partial(cj.ik, **ik_options))
+    seeding = {} if args.seeding is None else dict(seeding=args.seeding)
     plan_fn = jax.jit(functools.partial(
-        cj.plan_to_pose, num_goals=args.num_goals, ik_options=dict(num_seeds=args.ik_seeds),
-        num_waypoints=32, num_seeds=args.seeds_per_goal, strategy=args.strategy,
-        **({} if args.seeding is None else dict(seeding=args.seeding))))
-    joint_fn = cj.jit_solve(num_waypoints=32, num_seeds=16)
+        cj.solve, num_goals=args.num_goals, ik_options=(("num_seeds", args.ik_seeds),),
+        num_waypoints=32, num_seeds=args.seeds_per_goal, goal_strategy=args.strategy,
+        **seeding))
+    joint_fn = cj.jit_solve(num_waypoints=32, num_seeds=args.seeds_per_goal, **seeding)
 
     print(f"pose goals on {args.link}, tolerance {args.position_tolerance * 1e3:g} mm / "
           f"{args.orientation_tolerance:g} rad; {args.num_goals} IK goals x "
           f"{args.seeds_per_goal} seeds, strategy {args.strategy}, seeding "
-          f"{args.seeding or ('local' if args.strategy == 'batch' else 'auto')}; "
+          f"{args.seeding or 'auto'}; "
           f"{jax.devices()[0].platform}, {jax.numpy.result_type(float)}")
     header = ("| scene | problems | IK valid | pose success | confirmed (MuJoCo C) | "
               "median pos. err (mm) | median ori. err (mrad) | median IK (s) | "
-              "median total (s) | joint-goal success | median joint-goal (s) | compile (s) |")
+              "median total (s) | joint-goal success | median joint-goal (s) | "
+              "pose / joint median | compile (s) |")
     print(header)
-    print("|---" * 12 + "|")
+    print("|---" * 13 + "|")
     # One padding for every scene: one compilation of each function for all of them.
     loaded = pad_problems([p for scene in args.scenes for p in load_scene_folder(
         mbm_root() / "panda" / scene, robot, limit=args.limit)])
@@ -163,7 +168,8 @@ def main(argv=None) -> int:
             sol = jax.block_until_ready(ik_fn(p, goal, key))
             t_ik = time.perf_counter() - t
             t = time.perf_counter()
-            out = jax.block_until_ready(plan_fn(p, goal, planner, key))
+            posed = cj.Problem(p.robot, p.world, p.start, goal, name=p.name)
+            out = jax.block_until_ready(plan_fn(posed, planner, key))
             t_plan = time.perf_counter() - t
             t_joint, joint_ok = np.nan, False
             if not args.no_baseline:
@@ -174,11 +180,11 @@ def main(argv=None) -> int:
                 compile_s = t_ik + t_plan + (0.0 if args.no_baseline else t_joint)
             confirmed = False
             if bool(out.success):
-                traj = np.asarray(out.result.trajectory, np.float64)
+                traj = np.asarray(out.trajectory, np.float64)
                 pe, oe = mujoco_pose_error(model, args.link, traj[-1], goal.position,
                                            goal.orientation)
                 check = check_trajectory_mujoco(model, jax.tree.map(np.asarray, p.world),
-                                                densify_path(traj, 0.005))
+                                                densify_path(traj, 0.005, "spline"))
                 confirmed = (pe <= args.position_tolerance and
                              oe <= args.orientation_tolerance and bool(check["valid"]))
             rows.append(dict(ik=bool(sol.success), ok=bool(out.success), confirmed=confirmed,
@@ -194,7 +200,7 @@ def main(argv=None) -> int:
               f"{sum(r['confirmed'] for r in rows)} | {pe:.2g} | {oe:.2g} | "
               f"{med('t_ik'):.3f} | {med('t_plan'):.3f} | "
               f"{'-' if args.no_baseline else sum(r['joint_ok'] for r in rows)} | "
-              f"{med('t_joint'):.3f} | "
+              f"{med('t_joint'):.3f} | {med('t_plan') / med('t_joint'):.2f} | "
               f"{f'{compile_s:.1f}' if scene == args.scenes[0] else '-'} |", flush=True)
     return 0
 

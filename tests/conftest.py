@@ -9,6 +9,10 @@ os.environ["CHOMP_JAX_CACHE_DIR"] = ""
 os.environ["XLA_FLAGS"] = " ".join(
     [os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0"]).strip()
 
+# Run filmstrips (MuJoCo offscreen renders, seconds per run) are off in the many tiny runs
+# of the CLI tests; tests/test_view.py renders and checks them explicitly.
+os.environ.setdefault("CHOMP_JAX_FILMSTRIPS", "0")
+
 import jax  # noqa: E402
 
 # References are float64 (SciPy, finite differences); the library works in both precisions.

@@ -19,7 +19,7 @@ from collections.abc import Iterator, Sequence
 
 RUN_FILES = ("results.jsonl", "summary.md", "metadata.json", "config.yaml",
              "convergence.png", "trajectories.png", "clearance.png", "arm.png",
-             "trajectories.npz", "timing.png")
+             "trajectories.npz", "timing.png", "view.html")
 """Every file ``chomp-jax run`` may write into its folder."""
 
 SWEEP_FILES = ("sweep.csv", "sweep.md", "sweep.jsonl", "metadata.json", "config.yaml",
