@@ -51,7 +51,7 @@ Times: each planner's own wall time per problem (``time.perf_counter``), median 
 over all problems of a set (failures included, the time they took).
 
     python benchmarks/peers.py --quick        # 5 / 3 / 1 problems per easy / hard / Baxter scene
-    python benchmarks/peers.py                # 20 / 10 / 2 per scene (~20 min on 2 cores)
+    python benchmarks/peers.py                # 20 / 10 / 2 per scene (~50 min at load 6-13)
     python benchmarks/peers.py --limit 0      # every dev problem
     python benchmarks/peers.py --planners vamp chomp --sets panda_hard --limit 5
 
@@ -586,7 +586,7 @@ def main(argv: list[str] | None = None) -> int:
         "--drake-time-limit",
         type=float,
         default=10.0,
-        help="seconds per Drake problem (both attempts together)",
+        help="seconds per Drake problem, all attempts (SNOPT counts CPU time)",
     )
     ap.add_argument("--out", type=Path, default=HERE / "peers.json")
     ap.add_argument("--worker", choices=PLANNERS, help=argparse.SUPPRESS)
