@@ -104,6 +104,8 @@ def test_page_data_decodes_to_the_kinematics_of_mujoco(run):
     manifest = view.read_manifest(str(page))
     assert [p["id"] for p in manifest["problems"]] == list(run["problems"].names)
     text = page.read_text()
+    # the shared Panda folder has none of its URDF's mesh files: the spheres-only page
+    assert set(manifest["robot"]) == {"radii"} and "window.chompViewMeshes = " not in text
     start = text.index('chompViewRaw["box/0001"] = ') + len('chompViewRaw["box/0001"] = ')
     data = json.loads(text[start : text.index(";</script>", start)])
     host = robot_model_of(run["robot"])

@@ -4,8 +4,9 @@
 point): it computes each solved trajectory's frames (``motion``), writes the viewer
 (``page``: one self-contained ``view.html``, no network needed), renders the filmstrips
 (``filmstrip``: ``filmstrip_<problem>.png`` by MuJoCo's offscreen renderer in a child
-process) and appends a "Motion" section to ``summary.md`` that shows them (or says
-why they are missing).
+process), adds the robot's visual meshes to the viewer when its folder has them
+(``meshes``; files that cannot be read are skipped and named) and appends a "Motion"
+section to ``summary.md`` that shows them (or says why they are missing).
 """
 
 from __future__ import annotations
@@ -18,15 +19,19 @@ from typing import Any
 import numpy as np
 
 from chomp_jax.app.view.filmstrip import problem_spec, write_filmstrips
+from chomp_jax.app.view.meshes import RobotMeshes, describe, robot_meshes
 from chomp_jax.app.view.motion import Motion, run_motions, tip_links
 from chomp_jax.app.view.page import PAGE, read_manifest, write_view
+from chomp_jax.robots.robot_model import robot_model_of
 
 __all__ = [
     "FILMSTRIP_PREFIX",
     "MAX_FILMSTRIPS",
     "PAGE",
     "Motion",
+    "RobotMeshes",
     "read_manifest",
+    "robot_meshes",
     "run_motions",
     "tip_links",
     "write_run_views",
@@ -104,6 +109,7 @@ def write_run_views(
     near = _near(planners)
     index = {name: i for i, name in enumerate(problems.names)}
     worlds = {m.problem: problems.world(index[m.problem]) for m in motions}
+    meshes = robot_meshes(problems.robot)
     write_view(
         os.path.join(out_dir, PAGE),
         motions,
@@ -112,6 +118,8 @@ def write_run_views(
         labels,
         near,
         title or f"chomp-jax run: {out_dir}",
+        meshes=meshes,
+        host=None if meshes is None else robot_model_of(problems.robot),
     )
     out = [PAGE]
     by_problem: dict[str, list[Motion]] = {}
@@ -149,6 +157,7 @@ def write_run_views(
             len(by_problem),
             near,
             reason,
+            [] if meshes is None else describe(meshes),
         )
     return out
 
@@ -160,6 +169,7 @@ def _append_summary(
     total: int,
     near: float,
     reason: str | None,
+    mesh_lines: Sequence[str] = (),
 ) -> None:
     lines = [
         "",
@@ -173,6 +183,7 @@ def _append_summary(
         f"an obstacle or the robot, orange where it is nearer than {near:g} to an "
         "obstacle (the planners' smallest clearance).",
     ]
+    lines += list(mesh_lines)
     if reason is not None:
         lines.append(f"- No filmstrips: {reason}.")
     elif len(shown) < total:

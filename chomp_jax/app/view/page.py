@@ -3,13 +3,18 @@
 ``write_view`` writes the page (``static/index.html``) with, inlined:
 
 * the viewer script (``static/viewer.js``: a small WebGL 1 renderer of spheres, boxes,
-  cylinders, capsules, planes and lines, written for this package: no library, no CDN);
+  cylinders, capsules, planes, lines and triangle meshes, written for this package: no
+  library, no CDN);
 * the run's manifest (``<script id="chomp-manifest" type="application/json">``: robot
   sphere radii, planner labels, problems, the default camera and highlighting threshold);
 * per problem, one ``<script>`` block with its obstacles and, per planner, the frames of its
   motion (``motion.Motion``): frame times, sphere centres as int16 on a per-motion grid
   (origin + value · scale), each sphere's distance ``highlight_distance`` as int16 in units
-  of ``DIST_UNIT``, and the tip paths; the page decodes a problem when it is selected.
+  of ``DIST_UNIT``, and the tip paths; the page decodes a problem when it is selected;
+* for a robot with visual meshes (``meshes``), their geometry (``window.chompViewMeshes``)
+  and, per motion, the poses of the links that carry them; the manifest's ``robot.meshes``
+  lists the links, the triangle counts and the skipped files. A robot without visual
+  meshes gets none of these.
 
 One file, so it opens from disk (``file://``), from any static server or as a mail
 attachment alike.
@@ -27,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from chomp_jax.app.view import meshes as mesh_io
 from chomp_jax.app.view.motion import Motion
 from chomp_jax.collision.check import world_geoms
 
@@ -98,8 +104,13 @@ def highlight_distance(m: Motion) -> np.ndarray:
     return np.where(m.self_ < 0, np.minimum(m.world, m.self_), m.world)
 
 
-def encode_motion(m: Motion) -> dict[str, Any]:
-    """One motion as the page reads it (see the module docstring)."""
+def encode_motion(m: Motion, poses: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One motion as the page reads it (see the module docstring).
+
+    Args:
+      m: the motion.
+      poses: its link poses (``meshes.encode_poses``), merged in when given.
+    """
     c = np.asarray(m.centers, np.float64)
     lo, hi = c.reshape(-1, 3).min(0), c.reshape(-1, 3).max(0)
     origin = (lo + hi) / 2
@@ -119,6 +130,7 @@ def encode_motion(m: Motion) -> dict[str, Any]:
         "centers": _b64_int16(grid),
         "dist": _b64_int16(np.round(d)),
         "tips": [_round(m.tips[:, k].reshape(-1), 4) for k in range(m.tips.shape[1])],
+        **(poses or {}),
     }
 
 
@@ -139,6 +151,12 @@ def camera_angles(motions: Sequence[Motion]) -> tuple[float, float]:
     return float(math.atan2(-ahead[1], -ahead[0]) + math.radians(40)), math.radians(34)
 
 
+def _poses(host: Any, meshes: mesh_io.RobotMeshes | None, m: Motion) -> dict[str, Any] | None:
+    if meshes is None or not meshes.links:
+        return None
+    return mesh_io.encode_poses(*mesh_io.body_poses(host, meshes, m.q))
+
+
 def _summary(motions: Sequence[Motion]) -> str:
     return ", ".join(f"{m.label} {'ok' if m.success else m.status}" for m in motions)
 
@@ -155,6 +173,8 @@ def write_view(
     labels: Sequence[str],
     near: float,
     title: str,
+    meshes: mesh_io.RobotMeshes | None = None,
+    host: Any = None,
 ) -> str:
     """Write the viewer page.
 
@@ -166,6 +186,8 @@ def write_view(
       labels: planner labels in run order (the planner toggles).
       near: initial "near" threshold of the highlighting (world units).
       title: the page title.
+      meshes: the robot's visual meshes (``meshes.robot_meshes``), or None.
+      host: the robot's ``RobotModel`` (needed with ``meshes``: the link poses).
 
     Returns:
       ``path``.
@@ -180,7 +202,7 @@ def write_view(
         payload = {
             "id": pid,
             "scene": scene_items(worlds[pid]),
-            "motions": [encode_motion(m) for m in group],
+            "motions": [encode_motion(m, _poses(host, meshes, m)) for m in group],
         }
         blocks.append(
             f"<script>chompViewRaw[{_script_json(pid)}] = {_script_json(payload)};</script>\n"
@@ -196,11 +218,21 @@ def write_view(
         "dist_unit": DIST_UNIT,
         "camera": {"azimuth": az, "elevation": el},
     }
+    data = "<script>window.chompViewRaw = {};</script>\n"
+    if meshes is not None:
+        manifest["robot"]["meshes"] = {
+            "links": list(meshes.links),
+            "triangles": meshes.triangles,
+            "source_triangles": meshes.source_triangles,
+            "skipped": list(meshes.skipped),
+        }
+        data += (
+            f"<script>window.chompViewMeshes = "
+            f"{_script_json(mesh_io.encode_meshes(meshes))};</script>\n"
+        )
     html = _asset("index.html")
     html = html.replace("/*MANIFEST*/", _script_json(manifest))
-    html = html.replace(
-        "<!--DATA-->", "<script>window.chompViewRaw = {};</script>\n" + "".join(blocks)
-    )
+    html = html.replace("<!--DATA-->", data + "".join(blocks))
     html = html.replace("/*VIEWER*/", _asset("viewer.js"))
     tmp = path + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:

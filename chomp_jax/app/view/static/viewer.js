@@ -1,5 +1,6 @@
 // chomp-jax run viewer: a small WebGL 1 renderer of spheres, boxes, cylinders, capsules,
-// planes and lines, animating the collision spheres of planned trajectories.
+// planes, lines and triangle meshes, animating the collision spheres (and, when the robot has
+// them, its visual meshes) of planned trajectories.
 // No network and no library: the run's manifest and every problem's frames are inlined in
 // view.html (window.chompViewRaw); a problem is decoded when it is first shown.
 "use strict";
@@ -13,7 +14,7 @@
   const BG = [0.97, 0.97, 0.98];
   const state = {
     problem: null, data: null, visible: {}, time: 0, playing: false, speed: 1,
-    near: M.near, ghosts: true, last: null,
+    near: M.near, ghosts: true, last: null, meshes: false,
     cam: { az: -2.2, el: 0.45, dist: 3, target: [0, 0, 0] },
   };
   window.chompViewData = window.chompViewData || {};
@@ -149,6 +150,32 @@
   const SPHERE = sphereMesh(20, 12), BOX = boxMesh(), CYL = cylinderMesh(28);
   const QUAD = mesh([-1, -1, 0, 1, -1, 0, 1, 1, 0, -1, 1, 0], [0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1],
                     [0, 1, 2, 0, 2, 3, 0, 2, 1, 0, 3, 2]);
+  // ---------- the robot's visual meshes (window.chompViewMeshes; see page.py) ----------
+  function bytesOf(b64) {
+    const bin = atob(b64), bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    return bytes.buffer;
+  }
+  function robotMesh(part) {  // link-frame vertices, smooth (area-weighted) vertex normals
+    const g = new Int16Array(bytesOf(part.vertices)), f = new Uint16Array(bytesOf(part.faces));
+    const p = new Float32Array(g.length), n = new Float32Array(g.length);
+    for (let i = 0; i < g.length; i++) p[i] = part.origin[i % 3] + g[i] * part.scale;
+    for (let t = 0; t < f.length; t += 3) {
+      const a = 3 * f[t], b = 3 * f[t + 1], c = 3 * f[t + 2];
+      const e = cross([p[b] - p[a], p[b + 1] - p[a + 1], p[b + 2] - p[a + 2]],
+                      [p[c] - p[a], p[c + 1] - p[a + 1], p[c + 2] - p[a + 2]]);
+      for (const v of [a, b, c]) for (let k = 0; k < 3; k++) n[v + k] += e[k];
+    }
+    for (let i = 0; i < n.length; i += 3) {
+      const l = Math.hypot(n[i], n[i + 1], n[i + 2]) || 1;
+      n[i] /= l; n[i + 1] /= l; n[i + 2] /= l;
+    }
+    const m = mesh(p, n, f);
+    m.link = part.link;
+    return m;
+  }
+  const MESHES = (window.chompViewMeshes ? window.chompViewMeshes.parts : []).map(robotMesh);
+  state.meshes = MESHES.length > 0;
   let viewProj = null;
   function draw(m, mdl, rot, rgb, alpha, lit) {
     gl.bindBuffer(gl.ARRAY_BUFFER, m.vb);
@@ -190,6 +217,14 @@
       mo.d = new Float32Array(d.length);
       for (let i = 0; i < d.length; i++) mo.d[i] = d[i] * M.dist_unit;
       mo.S = S;
+      if (mo.body_pos) {
+        const bp = decodeInt16(mo.body_pos), bq = decodeInt16(mo.body_quat);
+        mo.bpos = new Float32Array(bp.length);
+        for (let i = 0; i < bp.length; i++) mo.bpos[i] = mo.body_origin[i % 3] + bp[i] * mo.body_scale;
+        mo.bquat = new Float32Array(bq.length);
+        for (let i = 0; i < bq.length; i++) mo.bquat[i] = bq[i] / 32767;
+        mo.L = mo.bpos.length / 3 / mo.F;
+      }
     }
     // Bounds of everything that moves, and of bounded obstacles, for the camera.
     const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
@@ -252,6 +287,25 @@
     if (d < state.near) return NEAR_RGB;
     return base;
   }
+  function drawMeshes(mo, i, w, base) {  // each link's meshes at its interpolated pose
+    const j = Math.min(i + 1, mo.F - 1), L = mo.L;
+    const rgb = [0, 1, 2].map((k) => 0.55 * base[k] + 0.45 * 0.85);
+    const poses = [];
+    for (let l = 0; l < L; l++) {
+      const a = i * L + l, b = j * L + l, p = [0, 0, 0], q = [0, 0, 0, 0];
+      for (let k = 0; k < 3; k++) p[k] = (1 - w) * mo.bpos[3 * a + k] + w * mo.bpos[3 * b + k];
+      let s = 0;
+      for (let k = 0; k < 4; k++) s += mo.bquat[4 * a + k] * mo.bquat[4 * b + k];
+      const wb = s < 0 ? -w : w;
+      for (let k = 0; k < 4; k++) q[k] = (1 - w) * mo.bquat[4 * a + k] + wb * mo.bquat[4 * b + k];
+      const qn = Math.hypot(q[0], q[1], q[2], q[3]) || 1;
+      poses.push([p, quatMat(q.map((x) => x / qn))]);
+    }
+    for (const m of MESHES) {
+      const [p, rot] = poses[m.link];
+      draw(m, model(p, rot, [1, 1, 1]), rot, rgb, 1);
+    }
+  }
   function drawRobot(mo, i, w, base, alpha, highlight, shrink) {
     const S = mo.S, r = M.robot.radii, j = Math.min(i + 1, mo.F - 1);
     let dmin = Infinity;
@@ -261,8 +315,15 @@
       const d = w < 0.5 ? mo.d[i * S + s] : mo.d[j * S + s];
       dmin = Math.min(dmin, d);
       const rr = Math.max(r[s], 0.004) * (shrink || 1);
-      draw(SPHERE, model(p, EYE3, [rr, rr, rr]), EYE3, highlight ? sphereColor(base, d) : base, alpha);
+      const rgb = highlight ? sphereColor(base, d) : base;
+      draw(SPHERE, model(p, EYE3, [rr, rr, rr]), EYE3, rgb, rgb === base ? alpha : Math.max(alpha, 0.75));
     }
+    return dmin;
+  }
+  function frameDmin(mo, i, w) {
+    const S = mo.S, j = Math.min(i + 1, mo.F - 1), f = w < 0.5 ? i : j;
+    let dmin = Infinity;
+    for (let s = 0; s < S; s++) dmin = Math.min(dmin, mo.d[f * S + s]);
     return dmin;
   }
   function drawTips(mo, key, rgb) {
@@ -294,14 +355,22 @@
     gl.disable(gl.BLEND);
     drawScene(data);
     drawAxes(data.radius * 0.25);
-    const lines = [];
+    const lines = [], overlay = [];
     data.motions.forEach((mo, n) => {
       if (!state.visible[mo.label]) return;
       const rgb = PALETTE[M.labels.indexOf(mo.label) % PALETTE.length];
       drawTips(mo, data.id + "/" + mo.label, rgb);
       const [i, wt] = frameAt(mo, state.time);
       // Planners drawn later are a hair smaller: where two coincide (the start) one shows.
-      const dmin = drawRobot(mo, i, wt, rgb, 1, true, 1 - 0.004 * lines.length);
+      const shrink = 1 - 0.004 * lines.length;
+      let dmin;
+      if (state.meshes && mo.bpos) {  // meshes opaque now, the spheres see-through on top
+        drawMeshes(mo, i, wt, rgb);
+        overlay.push([mo, i, wt, rgb, shrink]);
+        dmin = frameDmin(mo, i, wt);
+      } else {
+        dmin = drawRobot(mo, i, wt, rgb, 1, true, shrink);
+      }
       lines.push(`<span style="color:rgb(${rgb.map((x) => Math.round(x * 255))})">■</span> ` +
         `${mo.label}: ${mo.status}; here min d ${dmin.toFixed(3)}` +
         (mo.timed ? `, motion ${mo.time[mo.F - 1].toFixed(2)} s` : "") + ` <span class="dim">` +
@@ -309,6 +378,11 @@
     });
     gl.enable(gl.BLEND);
     gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
+    if (overlay.length) {
+      gl.depthMask(false);
+      for (const [mo, i, wt, rgb, shrink] of overlay) drawRobot(mo, i, wt, rgb, 0.25, true, shrink);
+      gl.depthMask(true);
+    }
     drawPlanes(data);
     const ghost = data.motions.find((mo) => state.visible[mo.label]);
     if (state.ghosts && ghost) {  // start and goal are the problem's, shared by the planners
@@ -358,6 +432,20 @@
   nearBox.value = String(M.near);
   nearBox.addEventListener("change", () => { state.near = Number(nearBox.value) || 0; render(); });
   document.getElementById("ghosts").addEventListener("change", (e) => { state.ghosts = e.target.checked; render(); });
+  const meshInfo = M.robot.meshes;
+  if (MESHES.length) {  // only for a robot with visual meshes
+    const el = document.createElement("label");
+    el.innerHTML = '<input id="meshes" type="checkbox" checked> visual meshes';
+    el.querySelector("input").addEventListener("change", (e) => { state.meshes = e.target.checked; render(); });
+    document.getElementById("ghosts").parentElement.parentElement.appendChild(el);
+  }
+  if (meshInfo && meshInfo.skipped.length) {
+    const note = document.createElement("div");
+    note.id = "meshnote";
+    note.className = "dim";
+    note.textContent = "visual meshes skipped: " + meshInfo.skipped.join("; ");
+    document.getElementById("ui").insertBefore(note, document.getElementById("help"));
+  }
   document.addEventListener("keydown", (e) => {
     if (e.code === "Space" && e.target.tagName !== "INPUT" && e.target.tagName !== "SELECT") {
       e.preventDefault(); playBtn.click();
