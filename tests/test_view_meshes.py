@@ -235,6 +235,8 @@ def test_cap_and_robots_without_meshes(run, tmp_path):
     """The triangle cap holds; a URDF without visual meshes adds nothing to the page."""
     capped = meshes.robot_meshes(run["robot"], max_triangles=8)
     assert 0 < capped.triangles <= 8 and capped.source_triangles == 16
+    # small meshes keep all their triangles, the large ones share the rest
+    assert meshes.share_budget([12, 200000, 4, 90000], 20000) == [12, 9992, 4, 9992]
     robot, _ = load_robot(tiny_mbm.write_robot(tmp_path / "plain"))
     assert meshes.robot_meshes(robot) is None
     # a folder without any of its URDF's mesh files (the shared benchmark robots)

@@ -18,7 +18,8 @@ viewer reads it from the URDF itself, for display only:
   ``RobotMeshes.skipped`` (the page and ``summary.md`` say so); it never fails a run;
 * the triangles of a robot are capped at ``MAX_TRIANGLES`` by vertex clustering (vertices
   merged on a grid; Rossignac & Borrel, "Multi-resolution 3D approximations for rendering
-  complex scenes", 1993), each mesh getting its share, so the page stays small.
+  complex scenes", 1993), small meshes kept whole and the larger ones sharing the rest
+  (``share_budget``), so the page stays small.
 
 Per frame the viewer places each mesh at its link's world pose (``body_poses``: MuJoCo C's
 ``mj_kinematics`` on the robot's own model, the same frames ``chomp_jax.link_poses`` gives).
@@ -173,7 +174,8 @@ def cluster_vertices(
 
     Vertices are merged per cell of a cubic grid (each cell's mean), collapsed and repeated
     triangles dropped; the cell is the smallest (bisected on a log scale) that meets the
-    budget. A mesh within the budget is returned unchanged.
+    budget (or the first found within 5 % of it). A mesh within the budget is returned
+    unchanged.
 
     Args:
       vertices: (V, 3) positions.
@@ -190,7 +192,9 @@ def cluster_vertices(
 
     def cluster(h: float) -> tuple[np.ndarray, np.ndarray]:
         cells = np.floor((vertices - lo) / h).astype(np.int64)
-        _, inv, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+        n = cells.max(0) + 1  # at most 1e6 + 1 per axis: the key fits in int64
+        key = (cells[:, 0] * n[1] + cells[:, 1]) * n[2] + cells[:, 2]
+        _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
         inv = inv.reshape(-1)
         v = np.zeros((len(counts), 3))
         np.add.at(v, inv, vertices)
@@ -207,6 +211,8 @@ def cluster_vertices(
         v, f = cluster(math.exp(mid))
         if len(f) <= max_faces:
             best, b = (v, f), mid
+            if len(f) >= 0.95 * max_faces:
+                break
         else:
             a = mid
     return best
@@ -218,6 +224,27 @@ def compact(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nda
     remap = np.full(len(vertices), -1, np.int64)
     remap[used] = np.arange(len(used))
     return vertices[used], remap[faces]
+
+
+def share_budget(sizes: list[int], total: int) -> list[int]:
+    """Triangle budgets of meshes sharing ``total`` (water filling).
+
+    Meshes smaller than an even share keep all their triangles; the rest is split evenly
+    among the larger ones.
+
+    Args:
+      sizes: triangles of each mesh.
+      total: the robot's budget.
+
+    Returns:
+      Per mesh, at most its size; the sum is at most ``total`` (each at least 1).
+    """
+    out = [0] * len(sizes)
+    left = total
+    for n, i in enumerate(sorted(range(len(sizes)), key=lambda i: sizes[i])):
+        out[i] = max(1, min(sizes[i], left // (len(sizes) - n)))
+        left -= out[i]
+    return out
 
 
 def _visual_meshes(urdf_path: Path) -> list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray]]:
@@ -285,9 +312,9 @@ def robot_meshes(robot: Any, max_triangles: int = MAX_TRIANGLES) -> RobotMeshes 
             links.append(link)
         read.append((links.index(link), str(path), v @ rot.T + xyz, f))
     total = sum(len(f) for *_, f in read)
+    budgets = share_budget([len(f) for *_, f in read], max_triangles)
     parts = []
-    for k, file, v, f in read:
-        budget = max(1, int(max_triangles * len(f) / total))
+    for (k, file, v, f), budget in zip(read, budgets, strict=True):
         v, f = compact(*cluster_vertices(v, f, budget))
         if len(f):  # a tiny share may merge a small mesh away
             parts.append(MeshPart(k, file, v, f))
