@@ -164,30 +164,6 @@ def test_pose_goal_conventions(panda):
     assert len(leaves) == 5 and LINK in str(tree)  # the link is static metadata
 
 
-def test_plan_to_pose_reaches_the_pose_of_the_joint_goal(panda):
-    robot, model, problems = panda
-    problem = problems[0]
-    goal = cj.pose_goal_from_q(robot, LINK, problem.goal)
-    plan = jax.jit(functools.partial(
-        cj.plan_to_pose, num_goals=2, ik_options=dict(num_seeds=16),
-        num_waypoints=24, num_seeds=4))
-    planner = cj.Chomp(obstacle_weight=1000.0, clearance=0.1, max_update=0.1,
-                       num_iterations=100)
-    out = plan(problem, goal, planner, jax.random.key(0))
-    assert bool(out.success) and int(out.status) == cj.PoseStatus.SUCCESS
-    traj = np.asarray(out.result.trajectory)
-    np.testing.assert_array_equal(traj[0], np.asarray(problem.start))
-    pe, oe = mujoco_errors(model, goal, traj[-1])
-    assert pe <= 1e-3 and oe <= 1e-2
-    assert float(out.position_error) == pytest.approx(pe, abs=1e-9)
-    assert check_trajectory_mujoco(model, problem.world, densify_path(traj, 0.005))["valid"]
-    # The same compiled plan on a pose 3 m away: no IK solution, never a success.
-    far = cj.PoseGoal.make(LINK, jnp.array([3.0, 0.0, 0.5]), goal.orientation)
-    out = plan(problem, far, planner, jax.random.key(0))
-    assert not bool(out.success) and int(out.status) == cj.PoseStatus.NO_IK_SOLUTION
-    assert not np.any(np.asarray(out.goal_success))
-
-
 def test_plan_to_pose_sequential_stops_at_the_first_success(panda):
     robot, model, problems = panda
     problem = problems[1]
@@ -205,6 +181,15 @@ def test_plan_to_pose_sequential_stops_at_the_first_success(panda):
     pe, oe = mujoco_errors(model, goal, traj[-1])
     assert pe <= 1e-3 and oe <= 1e-2
     np.testing.assert_allclose(traj[-1], np.asarray(out.ik.q[0]), atol=0)
-    assert check_trajectory_mujoco(model, problem.world, densify_path(traj, 0.005))["valid"]
+    dense = densify_path(traj, 0.005, "spline")  # the curve solve checks
+    assert check_trajectory_mujoco(model, problem.world, dense)["valid"]
+    assert int(out.status) == cj.PoseStatus.SUCCESS
+    assert float(out.position_error) == pytest.approx(pe, abs=1e-6)
+    # The same compiled plan on a pose 3 m away: no IK solution, never a success. (The batch
+    # strategy is tested on the tiny slider in test_goal_kinds.py: a Panda compile less.)
+    far = cj.PoseGoal.make(LINK, jnp.array([3.0, 0.0, 0.5]), goal.orientation)
+    out = plan(problem, far, planner, jax.random.key(0))
+    assert not bool(out.success) and int(out.status) == cj.PoseStatus.NO_IK_SOLUTION
+    assert not np.any(np.asarray(out.goal_success))
     with pytest.raises(ValueError, match="strategy"):
         cj.plan_to_pose(problem, goal, planner, jax.random.key(0), strategy="greedy")
