@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from conftest import SHARED_MBM
 
+from chomp_jax import _xla
 from chomp_jax.robots.mujoco_robot import load_robot
 
 PANDA = os.path.join(SHARED_MBM, "panda")
@@ -36,10 +37,17 @@ def test_chain_fk_equals_mjx_kinematics_and_gradients(panda):
     robot, _ = panda
     robot_mjx, _ = load_robot(PANDA, kinematics="mjx")
     q = jnp.asarray(np.random.default_rng(1).uniform(-1.0, 0.05, (4, 7)))
-    np.testing.assert_allclose(robot.sphere_centers(q), robot_mjx.sphere_centers(q), atol=1e-12)
     w = jnp.asarray(np.random.default_rng(2).normal(size=(robot.num_spheres, 3)))
-    g1 = jax.grad(lambda x: jnp.sum(robot.sphere_centers(x) * w))(q[0])
-    g2 = jax.grad(lambda x: jnp.sum(robot_mjx.sphere_centers(x) * w))(q[0])
+
+    def both(r):
+        # Jitted with the library's MJX compile options: eager MJX runs op by op (slow).
+        def f(q):
+            return r.sphere_centers(q), jax.grad(lambda x: jnp.sum(r.sphere_centers(x) * w))(
+                q[0])
+        return _xla.cpu_jit(f, mjx=True)(q)
+
+    (c1, g1), (c2, g2) = both(robot), both(robot_mjx)
+    np.testing.assert_allclose(c1, c2, atol=1e-12)
     np.testing.assert_allclose(g1, g2, atol=1e-10)
 
 
