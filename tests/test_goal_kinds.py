@@ -250,3 +250,35 @@ def test_two_link_ik_on_the_panda_by_mujoco_c():
             rot = np.asarray(g.rotation, np.float64)
             cos = (np.trace(rot.T @ data.xmat[b].reshape(3, 3)) - 1.0) / 2.0
             assert np.arccos(np.clip(cos, -1, 1)) <= 1e-2
+
+
+def test_plan_to_pose_keeps_the_ik_result_and_slot_outcomes(slider):
+    """``plan_to_pose`` (sequential): the chosen slot, each slot's outcome, the IK result.
+
+    (IK over stacked problems under ``vmap`` is covered by the vmap test above, whose pose
+    solve runs the IK per problem.)
+    """
+    _, _, robot, model, problems = slider
+    p = problems[1]
+    target = np.array([1.0, 0.3, 0.0])
+    goal = cj.PoseGoal.make("tool", target, position_tolerance=1e-3)
+    plan = jax.jit(functools.partial(cj.plan_to_pose, num_goals=2, strategy="sequential",
+                                     ik_options=dict(num_seeds=8), **OPTS))
+    out = plan(p, goal, PLANNER, jax.random.key(4))
+    assert bool(out.success) and int(out.status) == cj.PoseStatus.SUCCESS
+    assert int(out.goal_index) == 0  # valid IK slots come first
+    # Two prismatic joints: one IK solution; the second slot is a duplicate, never planned.
+    assert np.asarray(out.ik.valid).tolist() == [True, False] and int(out.ik.num_valid) == 1
+    assert np.asarray(out.goal_success).tolist() == [True, False]
+    assert np.isinf(float(out.goal_cost[1]))
+    traj = np.asarray(out.result.trajectory)
+    np.testing.assert_allclose(traj[-1], np.asarray(out.ik.q[0]), atol=0)
+    err = np.linalg.norm(mujoco_tool(model, traj[-1]) - target)
+    assert err <= 1e-3 and float(out.position_error) == pytest.approx(err, abs=1e-6)
+    assert valid_by_mujoco(model, p.world, traj)
+    far = cj.PoseGoal.make("tool", [3.0, 0.0, 0.0])
+    out = plan(p, far, PLANNER, jax.random.key(4))
+    assert not bool(out.success) and int(out.status) == cj.PoseStatus.NO_IK_SOLUTION
+    assert not np.any(np.asarray(out.goal_success))
+    with pytest.raises(ValueError, match="strategy"):
+        cj.plan_to_pose(p, goal, PLANNER, jax.random.key(0), strategy="greedy")

@@ -11,7 +11,7 @@ import pytest
 from conftest import SHARED_MBM
 
 import chomp_jax as cj
-from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
+from chomp_jax.collision.check import check_trajectory_mujoco
 from chomp_jax.problems.mbm import load_scene_folder, pad_problems
 from chomp_jax.robots.mujoco_robot import load_robot
 
@@ -134,19 +134,6 @@ def test_vmap_over_poses_equals_a_loop(panda, batch):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-9)
 
 
-def test_vmap_over_problems_equals_a_loop(panda):
-    robot, _, problems = panda
-    stacked = cj.stack_problems(problems)
-    goal = cj.pose_goal_from_q(robot, LINK, problems[1].goal)
-    fn = functools.partial(cj.ik, **OPTS)
-    both = jax.jit(jax.vmap(fn, in_axes=(cj.problem_axes(stacked), None, None)))(
-        stacked, goal, jax.random.key(1))
-    for i, p in enumerate(problems):
-        single = IK_ONE(p, goal, jax.random.key(1))
-        for a, b in zip(single, take(both, i), strict=True):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-9)
-
-
 def test_pose_goal_conventions(panda):
     robot, model, _ = panda
     q = np.asarray(jnp.asarray(model.lower + model.upper) / 2)
@@ -162,34 +149,3 @@ def test_pose_goal_conventions(panda):
     assert float(pe) < 1e-12 and float(oe) < 1e-7
     leaves, tree = jax.tree_util.tree_flatten(goal)
     assert len(leaves) == 5 and LINK in str(tree)  # the link is static metadata
-
-
-def test_plan_to_pose_sequential_stops_at_the_first_success(panda):
-    robot, model, problems = panda
-    problem = problems[1]
-    goal = cj.pose_goal_from_q(robot, LINK, problem.goal)
-    plan = jax.jit(functools.partial(
-        cj.plan_to_pose, num_goals=2, strategy="sequential", ik_options=dict(num_seeds=16),
-        num_waypoints=24, num_seeds=4, seeding="local"))
-    planner = cj.Chomp(obstacle_weight=1000.0, clearance=0.1, max_update=0.1,
-                       num_iterations=100)
-    out = plan(problem, goal, planner, jax.random.key(0))
-    assert bool(out.success) and int(out.goal_index) == 0  # valid IK slots come first
-    assert np.asarray(out.goal_success).tolist() == [True, False]
-    assert np.isinf(float(out.goal_cost[1])) and int(out.ik.num_valid) == 2  # not tried
-    traj = np.asarray(out.result.trajectory)
-    pe, oe = mujoco_errors(model, goal, traj[-1])
-    assert pe <= 1e-3 and oe <= 1e-2
-    np.testing.assert_allclose(traj[-1], np.asarray(out.ik.q[0]), atol=0)
-    dense = densify_path(traj, 0.005, "spline")  # the curve solve checks
-    assert check_trajectory_mujoco(model, problem.world, dense)["valid"]
-    assert int(out.status) == cj.PoseStatus.SUCCESS
-    assert float(out.position_error) == pytest.approx(pe, abs=1e-6)
-    # The same compiled plan on a pose 3 m away: no IK solution, never a success. (The batch
-    # strategy is tested on the tiny slider in test_goal_kinds.py: a Panda compile less.)
-    far = cj.PoseGoal.make(LINK, jnp.array([3.0, 0.0, 0.5]), goal.orientation)
-    out = plan(problem, far, planner, jax.random.key(0))
-    assert not bool(out.success) and int(out.status) == cj.PoseStatus.NO_IK_SOLUTION
-    assert not np.any(np.asarray(out.goal_success))
-    with pytest.raises(ValueError, match="strategy"):
-        cj.plan_to_pose(problem, goal, planner, jax.random.key(0), strategy="greedy")
