@@ -25,7 +25,7 @@ from PIL import Image
 from chomp_jax import runtime
 from chomp_jax.app import cli, view
 from chomp_jax.app.view import filmstrip, render_child
-from chomp_jax.app.view_command import make_server
+from chomp_jax.app.view_command import CHROMIUM_FLAGS, make_server
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
 from chomp_jax.robots.robot_model import robot_model_of
@@ -248,14 +248,7 @@ def test_page_in_headless_chromium(run, tmp_path):
     with sync_playwright() as p:
         browser = p.chromium.launch(
             executable_path=CHROMIUM,
-            args=[
-                "--no-sandbox",
-                "--use-angle=swiftshader",
-                "--enable-unsafe-swiftshader",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--no-first-run",
-            ],
+            args=list(CHROMIUM_FLAGS),
         )
         try:
             context = browser.new_context(viewport={"width": 900, "height": 600}, offline=True)

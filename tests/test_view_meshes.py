@@ -25,6 +25,7 @@ from scipy.spatial.transform import Rotation
 from chomp_jax import runtime
 from chomp_jax.app import view
 from chomp_jax.app.view import meshes
+from chomp_jax.app.view_command import CHROMIUM_FLAGS
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.frames import link_poses, link_tree
 from chomp_jax.robots.mujoco_robot import load_robot
@@ -274,7 +275,7 @@ def test_mesh_toggle_in_headless_chromium(run, tmp_path):
     with sync_playwright() as p:
         browser = p.chromium.launch(
             executable_path=CHROMIUM,
-            args=["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
+            args=list(CHROMIUM_FLAGS),
         )
         try:
             pg = browser.new_context(

@@ -116,15 +116,16 @@ def load_problems(cfg: Config) -> LoadedProblems:
         robot = load_robot_files(robot_path)[0]
         urdf = str(robot_files(robot_path)[0])
         ee = cfg.robot.ee_link
-        goal_options = dict(
-            goal=cfg.problems.goal, ee_links=(ee,) if isinstance(ee, str) else ee,
-            position_tolerance=cfg.problems.position_tolerance,
-            orientation_tolerance=cfg.problems.orientation_tolerance)
-        if cfg.problems.goal == "pose" and not ee:
+        ee_links = (ee,) if isinstance(ee, str) else ee
+        if cfg.problems.goal == "pose" and not ee_links:
             try:
-                default_ee_links(robot)
+                ee_links = default_ee_links(robot)  # the SRDF, read once for every request
             except ValueError as e:
                 raise ConfigError(str(e), key="robot.ee_link", file=cfg.source) from None
+        goal_options = dict(
+            goal=cfg.problems.goal, ee_links=ee_links,
+            position_tolerance=cfg.problems.position_tolerance,
+            orientation_tolerance=cfg.problems.orientation_tolerance)
         for folder in scene_folders(cfg.problems.path):
             for e in scene_entries(folder, robot, limit=cfg.problems.limit, **goal_options):
                 err = None if e.error is None else str(e.error)

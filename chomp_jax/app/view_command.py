@@ -104,6 +104,17 @@ def chromium() -> str:
     )
 
 
+CHROMIUM_FLAGS = (
+    "--no-sandbox",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+)
+"""Headless Chromium flags of the viewer: software WebGL (SwiftShader), no network chatter."""
+
+
 def screenshot(
     url: str, png: str, width: int = 1280, height: int = 800, timeout: float = 120.0
 ) -> None:
@@ -116,12 +127,7 @@ def screenshot(
         cmd = [
             chromium(),
             "--headless",
-            "--no-sandbox",
-            "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--no-first-run",
+            *CHROMIUM_FLAGS,
             "--hide-scrollbars",
             f"--user-data-dir={profile}",
             f"--window-size={width},{height}",

@@ -50,7 +50,7 @@ import numpy as np
 from chomp_jax.costs import obstacle_potential, sphere_world_distances, trajectory_clearance
 from chomp_jax.geometry.build import empty_world
 from chomp_jax.goals.kinds import pose_goals
-from chomp_jax.goals.pose import PoseGoal, pose_errors, pose_within
+from chomp_jax.goals.pose import PoseGoal, errors_within, pose_errors
 from chomp_jax.problems.problem import Problem
 from chomp_jax.robots.base import Robot
 from chomp_jax.robots.frames import link_pose, quat_to_mat
@@ -371,7 +371,8 @@ def ik(
     qs, converged = run(seeds, jnp.clip(fresh, lo, hi))  # (N, dof), (N,)
 
     # Judge every seed by forward kinematics and the sphere model, not by its cost.
-    within, pos_err, ori_err = pose_within(robot, goals, qs)
+    pe_all, oe_all = pose_errors(robot, goals, qs)  # (N, G)
+    within, pos_err, ori_err = errors_within(goals, pe_all, oe_all)
     in_limits = jnp.all((qs >= lo) & (qs <= hi), axis=-1)
     world_min, self_min = trajectory_clearance(problem, qs)
     min_d = jnp.minimum(world_min, self_min)
@@ -384,7 +385,6 @@ def ik(
         pref = jnp.max(jnp.abs(qs - problem.start.astype(dtype)), axis=-1)
     else:
         pref = -min_d
-    pe_all, oe_all = pose_errors(robot, goals, qs)  # (N, G)
     err = jnp.sum(pe_all / jnp.stack([g.position_tolerance for g in goals])
                   + oe_all / jnp.stack([g.orientation_tolerance for g in goals]), -1)
     score = jnp.where(good, pref, jnp.inf)

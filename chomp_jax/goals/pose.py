@@ -184,6 +184,13 @@ def pose_within(robot: Any, goal: Any, q: jax.Array) -> tuple[jax.Array, jax.Arr
     """
     goals = _as_tuple(goal)
     pe, oe = pose_errors(robot, goals, q)
+    return errors_within(goals, pe, oe)
+
+
+def errors_within(goal: Any, pe: jax.Array, oe: jax.Array
+                  ) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """``pose_within`` from per-goal errors (..., G) already computed by ``pose_errors``."""
+    goals = _as_tuple(goal)
     ptol = jnp.stack([jnp.asarray(g.position_tolerance) for g in goals], -1)
     otol = jnp.stack([jnp.asarray(g.orientation_tolerance) for g in goals], -1)
     within = jnp.all((pe <= ptol) & (oe <= otol), axis=-1)
