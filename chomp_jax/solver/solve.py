@@ -295,6 +295,47 @@ def solve(
         return solve_goal_set(solve, problem, planner, key, terms, num_goals=num_goals,
                               goal_strategy=goal_strategy, ik_options=ik_options,
                               **options).result
+    loop = build_loop(problem, planner, key, terms, num_waypoints=num_waypoints,
+                      num_seeds=num_seeds, backend=backend,
+                      check_resolution=check_resolution, check_points=check_points,
+                      max_check_chunks=max_check_chunks, check_every=check_every,
+                      cost_fn=cost_fn, restarts=restarts, seeding=seeding, curve=curve,
+                      timing=timing)
+    return loop.finish(jax.lax.while_loop(loop.running, loop.advance, loop.init()))
+
+
+class Loop(NamedTuple):
+    """The solve loop of one joint-goal problem as four pure functions (``build_loop``).
+
+    ``solve`` is ``finish(while_loop(running, advance, init()))``; a work queue that refills
+    the lanes of a vmapped batch (``chomp_jax.runtime``) calls them one block at a time.
+    """
+
+    init: Callable[[], LoopState]
+    """The state before the first block (seeds initialised; the global stage's first run
+    with ``seeding="graph"``)."""
+    advance: Callable[[LoopState], LoopState]
+    """One block: ``check_every`` planner steps, the candidate's fine check, restarts."""
+    running: Callable[[LoopState], jax.Array]
+    """Whether the loop goes on (bool scalar): no valid seed yet, budget left, ..."""
+    finish: Callable[[LoopState], Result]
+    """The ``Result`` of a stopped loop (the best valid seed or the kept fallback)."""
+
+
+def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), *,
+               num_waypoints: int = 32, num_seeds: int = 4,
+               backend: str | CollisionBackend = "spheres", check_resolution: float = 0.005,
+               check_points: int = 1024, max_check_chunks: int = MAX_CHECK_CHUNKS,
+               check_every: int = 10, cost_fn: Callable | None = None,
+               restarts: bool = True, seeding: str = "auto", curve: str = "spline",
+               timing: TimingSpec | None = None) -> Loop:
+    """The loop of ``solve`` on a joint-goal problem, as ``Loop`` (same options as ``solve``).
+
+    Every function closes over the arguments only, so ``build_loop`` may be called again,
+    with the same arguments, inside each jitted call of a stepped solve: the state is a
+    ``LoopState`` pytree of fixed shapes (``num_seeds``, ``num_waypoints``, the problem's
+    dof), the same on every block.
+    """
     backend = get_backend(backend)
     if seeding not in SEEDING:
         raise ValueError(f"seeding must be one of {SEEDING}, got {seeding!r}")
@@ -333,14 +374,6 @@ def solve(
                            curve, terms)
         return found.found, along, traj, check._replace(valid=check.valid & found.found)
 
-    global0 = jnp.asarray(False)
-    fallback0 = seeds[0]
-    fallback_check0 = Check.failed(seeds.dtype, len(terms))
-    global_attempts0 = jnp.asarray(0, jnp.int32)
-    if seeding == "graph":
-        global0, along, fallback0, fallback_check0 = global_seeds(jnp.asarray(0))
-        global_attempts0 = jnp.asarray(1, jnp.int32)
-        seeds = jnp.where(global0, along, seeds)
     num_blocks = max(1, math.ceil(planner.num_iterations / check_every))
     num_iters = num_blocks * check_every
     dtype = seeds.dtype
@@ -448,47 +481,119 @@ def solve(
         return ((s.block < num_blocks) & ~(s.check.valid & ~polishing) & ~jnp.all(s.done)
                 & ~spent & ~infeasible)
 
-    s = jax.lax.while_loop(keep_going, one_block, LoopState(
-        block=jnp.asarray(0), states=init(seeds), done=jnp.zeros(num_seeds, bool),
-        nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype, len(terms)),
-        candidate=jnp.zeros((), jnp.int32), iterations=jnp.zeros(num_seeds, jnp.int32),
-        history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
-        stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
-        fallback_check=fallback_check0, restart_block=jnp.asarray(0),
-        fallback_seed=jnp.asarray(-1, jnp.int32), attempts=global_attempts0))
+    def init_state() -> LoopState:
+        global0 = jnp.asarray(False)
+        fallback0, first = seeds[0], seeds
+        fallback_check0 = Check.failed(dtype, len(terms))
+        global_attempts0 = jnp.asarray(0, jnp.int32)
+        if seeding == "graph":
+            global0, along, fallback0, fallback_check0 = global_seeds(jnp.asarray(0))
+            global_attempts0 = jnp.asarray(1, jnp.int32)
+            first = jnp.where(global0, along, seeds)
+        return LoopState(
+            block=jnp.asarray(0), states=init(first), done=jnp.zeros(num_seeds, bool),
+            nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype, len(terms)),
+            candidate=jnp.zeros((), jnp.int32), iterations=jnp.zeros(num_seeds, jnp.int32),
+            history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
+            stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
+            fallback_check=fallback_check0, restart_block=jnp.asarray(0),
+            fallback_seed=jnp.asarray(-1, jnp.int32), attempts=global_attempts0)
 
-    # The last check failed, but a trajectory since the global restart passed (and its
-    # objective, which may hold a user's cost_fn, is finite): return that one.
-    both = jnp.stack([full(s.states.q)[s.candidate], s.fallback])
-    costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(both)
-    use_fallback = ~s.check.valid & s.fallback_check.valid & jnp.isfinite(costs[1])
-    index = jnp.where(use_fallback, s.fallback_seed, s.candidate).astype(jnp.int32)
-    best = jnp.maximum(index, 0)
-    check = jax.tree_util.tree_map(lambda a, b: jnp.where(use_fallback, a, b),
-                                   s.fallback_check, s.check)
-    traj = jnp.where(use_fallback, both[1], both[0])
-    cost = jnp.where(use_fallback, costs[1], costs[0])
-    code = _status(check, s.nonfinite & ~use_fallback, s.done[best])
-    # History of the returned seed: cost per accepted iteration, then the final cost.
-    hist = s.history[:, best]
-    hist = jnp.where(jnp.isnan(hist) | (index < 0), cost, hist)
-    hist = jnp.where(jnp.arange(num_iters) < s.iterations[best], hist, cost)
-    return Result(
-        trajectory=traj,
-        success=(code == Status.SUCCESS),
-        status=code,
-        iterations=s.iterations[best],
-        cost=cost,
-        cost_history=hist,
-        min_distance=check.min_distance,
-        seed_index=index,
-        check_spacing=check.spacing,
-        seeds_success=(jnp.arange(num_seeds) == index) & check.valid,
-        global_seeded=s.global_seeded,
-        timed=None if timing is None else timing.apply(traj),
-        term_values=term_values(terms, problem, traj),
-        constraint_min=check.constraint_min,
-    )
+    def finish(s: LoopState) -> Result:
+        # The last check failed, but a trajectory since the global restart passed (and its
+        # objective, which may hold a user's cost_fn, is finite): return that one.
+        both = jnp.stack([full(s.states.q)[s.candidate], s.fallback])
+        costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(both)
+        use_fallback = ~s.check.valid & s.fallback_check.valid & jnp.isfinite(costs[1])
+        index = jnp.where(use_fallback, s.fallback_seed, s.candidate).astype(jnp.int32)
+        best = jnp.maximum(index, 0)
+        check = jax.tree_util.tree_map(lambda a, b: jnp.where(use_fallback, a, b),
+                                       s.fallback_check, s.check)
+        traj = jnp.where(use_fallback, both[1], both[0])
+        cost = jnp.where(use_fallback, costs[1], costs[0])
+        code = _status(check, s.nonfinite & ~use_fallback, s.done[best])
+        # History of the returned seed: cost per accepted iteration, then the final cost.
+        hist = s.history[:, best]
+        hist = jnp.where(jnp.isnan(hist) | (index < 0), cost, hist)
+        hist = jnp.where(jnp.arange(num_iters) < s.iterations[best], hist, cost)
+        return Result(
+            trajectory=traj,
+            success=(code == Status.SUCCESS),
+            status=code,
+            iterations=s.iterations[best],
+            cost=cost,
+            cost_history=hist,
+            min_distance=check.min_distance,
+            seed_index=index,
+            check_spacing=check.spacing,
+            seeds_success=(jnp.arange(num_seeds) == index) & check.valid,
+            global_seeded=s.global_seeded,
+            timed=None if timing is None else timing.apply(traj),
+            term_values=term_values(terms, problem, traj),
+            constraint_min=check.constraint_min,
+        )
+
+    return Loop(init_state, one_block, keep_going, finish)
+
+
+class Stepper(NamedTuple):
+    """``solve`` of a joint-goal problem cut into pure functions of one block each.
+
+    Every function takes ``(problem, planner, key, ...)`` exactly as ``solve`` does and may
+    be jitted and vmapped over problems, planners and keys; ``state`` is a ``LoopState``.
+    ``finish(p, pl, k, s)`` after ``s = init(p, pl, k)`` and ``advance`` while ``running``
+    is ``solve(p, pl, k)``, bit for bit. ``advance`` on a stopped state returns it unchanged,
+    so a vmapped batch can step members that have stopped until their lane is refilled.
+    """
+
+    init: Callable[..., LoopState]
+    """``init(problem, planner, key, terms=()) -> LoopState``."""
+    advance: Callable[..., LoopState]
+    """``advance(problem, planner, key, state, terms=()) -> LoopState``: one block."""
+    running: Callable[..., jax.Array]
+    """``running(problem, planner, key, state, terms=()) -> bool`` scalar."""
+    finish: Callable[..., Result]
+    """``finish(problem, planner, key, state, terms=()) -> Result``."""
+
+
+def solve_stepper(**options: Any) -> Stepper:
+    """``solve`` with its static options bound, as a ``Stepper`` (one block per call).
+
+    A host loop over ``advance`` lets a caller stop, inspect or refill members of a vmapped
+    batch between blocks (``chomp_jax.runtime``'s work queue). Joint goals only: a goal set
+    or a pose goal is several solves (``chomp_jax.solver.goal_set``) and raises here.
+
+    Args:
+      **options: static keyword options of ``solve`` except the goal-set ones
+        (``num_goals``, ``goal_strategy``, ``ik_options``).
+
+    Returns:
+      ``Stepper`` of unjitted pure functions.
+    """
+    for name in ("num_goals", "goal_strategy", "ik_options"):
+        options.pop(name, None)
+
+    def loop(problem: Any, planner: Planner, key: jax.Array, terms: Any) -> Loop:
+        problem, planner, terms = guard_inputs((problem, planner, terms))
+        if goal_kind(problem.goal) != "joint":
+            raise ValueError(f"solve_stepper plans joint goals; this problem's goal is a "
+                             f"{goal_kind(problem.goal)} goal (use chomp_jax.solve)")
+        return build_loop(problem, planner, key, terms, **options)
+
+    def init(problem, planner, key, terms=()):
+        return loop(problem, planner, key, terms).init()
+
+    def advance(problem, planner, key, state, terms=()):
+        lp = loop(problem, planner, key, terms)
+        return jax.lax.cond(lp.running(state), lp.advance, lambda s: s, state)
+
+    def running(problem, planner, key, state, terms=()):
+        return loop(problem, planner, key, terms).running(state)
+
+    def finish(problem, planner, key, state, terms=()):
+        return loop(problem, planner, key, terms).finish(state)
+
+    return Stepper(init, advance, running, finish)
 
 
 def plan_context(problem: Any, planner: Planner, num_waypoints: int,
