@@ -188,15 +188,19 @@ def test_sweep_csv_and_equals_single_solves(tmp_path):
 
     out = tmp_path / "sweep"
     assert cli.main(["sweep", SEED_CONFIG, "--out", str(out), *_set_args(SWEEP)]) == 0
-    assert {"sweep.csv", "sweep.md", "sweep.jsonl", "metadata.json",
-            "sweep_heatmap.png"} <= set(os.listdir(out))
+    assert {"sweep.csv", "sweep.md", "sweep.jsonl", "sweep_items.jsonl", "metadata.json",
+            "sweep_heatmap.png", "sweep_pareto.png"} <= set(os.listdir(out))
     with open(out / "sweep.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["step_size", "obstacle_weight", *SWEEP_STAT_COLUMNS]
     assert [(float(r[0]), float(r[1])) for r in rows[1:]] == [
         (0.1, 0.5), (0.1, 2.0), (0.3, 0.5), (0.3, 2.0)]
-    sweep_rows = read_jsonl(out / "sweep.jsonl")
+    # One item per (combination, problem), in combination order; 4 items in 3 lanes: the
+    # lane of the first item to stop is refilled with the fourth.
+    sweep_rows = read_jsonl(out / "sweep_items.jsonl")
     assert len(sweep_rows) == 4
+    assert [r["combination"] for r in sweep_rows] == [0, 1, 2, 3]
+    assert len(read_jsonl(out / "sweep.jsonl")) == 4
 
     cfg = load_config(SEED_CONFIG, SWEEP)
     pc = cfg.planner("chomp")
@@ -214,9 +218,13 @@ def test_sweep_csv_and_equals_single_solves(tmp_path):
             assert row["cost"] == pytest.approx(float(single.cost), rel=1e-9)
             assert row["min_distance"] == pytest.approx(float(single.min_distance),
                                                         rel=1e-9, abs=1e-12)
+    col = {c: i for i, c in enumerate(rows[0])}
     for r, s in zip(rows[1:], sweep_rows, strict=True):
-        assert float(r[2]) == float(s["success"])
-        assert float(r[4]) == float(s["iterations"])
+        assert float(r[col["success_rate"]]) == float(s["success"])
+        assert float(r[col["median_iterations"]]) == float(s["iterations"])
+        if s["success"]:
+            assert float(r[col["median_time_s"]]) == pytest.approx(s["time_s"])
+            assert float(r[col["median_path_length"]]) == pytest.approx(s["path_length"])
 
 
 def test_invalid_values_exit_before_solving(tmp_path, capsys):
@@ -266,4 +274,5 @@ def test_summary_statistics():
     assert abs(box["p95_time_s"] - 3.85) < 1e-12
     assert "success" in format_table(rows) and "| box |" in format_table(rows, markdown=True)
     st = sweep_stats([True, False], [1.0, float("nan")], [3, 5])
-    assert st == {"success_rate": 0.5, "median_cost": 1.0, "median_iterations": 4.0}
+    assert st["success_rate"] == 0.5 and st["median_cost"] == 1.0
+    assert st["median_iterations"] == 4.0 and st["n"] == 2 and st["median_time_s"] is None

@@ -21,8 +21,10 @@ Commands:
     ``RobotTrajectory`` YAML, a CSV or an npz file (``app.trajectories.export_run``).
 
 Options of ``run`` and ``sweep``: ``--overwrite`` (replace the results of an earlier run in
-``--out``; only the files the command writes are removed), ``--resume`` (``run`` only:
-continue an interrupted run, skipping the problems recorded with the same config),
+``--out``; only the files the command writes are removed), ``--resume``
+(continue an interrupted run or sweep, skipping what was recorded with the same config),
+``--executor inprocess|local|ray``, ``--workers N``, ``--address ADDR`` (``sweep`` only:
+where its tasks run, overriding ``sweep.executor`` / ``workers`` / ``address``),
 ``--debug`` (show the Python traceback of an input error).
 
 A bad input is one line on stderr naming the file, the key or object and what is wrong, with
@@ -77,10 +79,17 @@ def build_parser() -> argparse.ArgumentParser:
                        help="output folder (overrides the config's `out`); an existing "
                             "folder must be empty unless --resume or --overwrite is given")
         group = p.add_mutually_exclusive_group()
-        if name == "run":
-            group.add_argument("--resume", action="store_true",
-                               help="continue the run recorded in --out: problems already "
-                                    "recorded with the same config are skipped")
+        group.add_argument("--resume", action="store_true",
+                           help="continue the run recorded in --out: problems (sweep: "
+                                "combination, problem items) already recorded with the same "
+                                "config are skipped")
+        if name == "sweep":
+            p.add_argument("--executor", choices=("inprocess", "local", "ray"), default=None,
+                           help="where the sweep's tasks run (overrides sweep.executor)")
+            p.add_argument("--workers", type=int, default=None, metavar="N",
+                           help="worker processes or Ray actors (overrides sweep.workers)")
+            p.add_argument("--address", default=None,
+                           help="Ray cluster address (overrides sweep.address)")
         group.add_argument("--overwrite", action="store_true",
                            help="replace the results of an earlier run in --out (removes "
                                 "only the files this command writes)")
@@ -164,9 +173,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         cfg = load_config(args.config, args.overrides)
         if args.out is not None:
             cfg = dataclasses.replace(cfg, out=args.out)
-        if args.command == "sweep" and not cfg.sweep.combinations()[1]:
-            raise ConfigError("`chomp-jax sweep` needs a non-empty sweep.grid",
-                              key="sweep.grid", file=cfg.source)
+        if args.command == "sweep":
+            cfg = _sweep_flags(cfg, args)
     except ConfigError as e:
         if debug:
             raise
@@ -174,11 +182,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_CONFIG
     # The commands load robots through MuJoCo (whose import prints to stdout): only once the
     # config is known to be valid, so that a config error answers at once and alone.
-    from chomp_jax.app import commands
+    from chomp_jax.app import commands, sweep
 
     # Before anything compiles: JAX decides at a process's first compilation whether to use it.
     enable_persistent_cache()
-    command = commands.run_command if args.command == "run" else commands.sweep_command
+    command = commands.run_command if args.command == "run" else sweep.sweep_command
     mode = "resume" if getattr(args, "resume", False) else \
         "overwrite" if args.overwrite else "new"
     try:
@@ -194,6 +202,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print("chomp-jax: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _sweep_flags(cfg, args: argparse.Namespace):
+    """The config with ``--executor`` / ``--workers`` / ``--address`` applied, checked."""
+    given = {"executor": args.executor, "workers": args.workers, "address": args.address}
+    given = {k: v for k, v in given.items() if v is not None}
+    if given.get("workers", 1) < 1:
+        raise ConfigError(f"--workers must be >= 1, got {given['workers']}",
+                          key="sweep.workers", file=cfg.source)
+    cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, **given))
+    if cfg.sweep.search == "grid" and not cfg.sweep.combinations()[1]:
+        raise ConfigError("`chomp-jax sweep` needs a non-empty sweep.grid",
+                          key="sweep.grid", file=cfg.source)
+    return cfg
 
 
 def _robot(args: argparse.Namespace) -> int:

@@ -1,13 +1,13 @@
-"""The commands behind ``chomp-jax run`` and ``chomp-jax sweep``: config -> runtime -> files.
+"""The command behind ``chomp-jax run`` (and the helpers ``app.sweep`` shares).
 
 ``load_problems`` turns a config's problem section into a ``runtime.ProblemSet`` of the
-problems that can be planned and a one-line message for each that cannot (``build_problems``:
-all or an error); ``run_command`` and ``sweep_command`` solve through ``chomp_jax.runtime``
-and write the results files, the Markdown summary, metadata and plots (``report``,
-``plots``) into a folder checked by ``app.output``. ``run_command`` streams
-``results.jsonl`` (one append per finished compiled call), writes the summary and metadata
-on SIGINT / SIGTERM too, and resumes an interrupted run. With ``timing.enabled``
-(``timing_spec``) every solve times its trajectory, and the run writes
+problems that can be planned and a one-line message for each that cannot
+(``build_problems``: all or an error); ``run_command`` (and ``app.sweep.sweep_command``)
+solve through ``chomp_jax.runtime`` and write the results files, the Markdown summary,
+metadata and plots (``report``, ``plots``) into a folder checked by ``app.output``.
+``run_command`` streams ``results.jsonl`` (one append per finished compiled call), writes
+the summary and metadata on SIGINT / SIGTERM too, and resumes an interrupted run. With
+``timing.enabled`` (``timing_spec``) every solve times its trajectory, and the run writes
 ``trajectories.npz`` (``app.trajectories``) and, for arms, ``timing.png``.
 """
 
@@ -43,7 +43,6 @@ from chomp_jax.app.config import (
 from chomp_jax.app.inputs import load_robot_files, robot_files
 from chomp_jax.app.output import (
     RUN_FILES,
-    SWEEP_FILES,
     OutputError,
     RunInterrupted,
     check_out_dir,
@@ -659,101 +658,3 @@ def _read_json(path: str) -> dict[str, Any]:
     except (OSError, ValueError):
         return {}
     return data if isinstance(data, dict) else {}
-
-
-def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
-    """``chomp-jax sweep``: the grid as one compiled vmapped call; table, CSV, heatmap.
-
-    The ``timing`` section is not applied: a sweep records success, cost and iterations.
-
-    Args:
-      cfg: the validated config (with a non-empty ``sweep.grid``).
-      argv: the command line (recorded in ``metadata.json``).
-      mode: ``"new"`` (refuse a non-empty output folder) or ``"overwrite"``.
-
-    Returns:
-      The exit status.
-
-    Raises:
-      ConfigError: a planner or option the core rejects.
-      InputError: a bad robot, scene or request file (a sweep needs every problem).
-      OutputError: the output folder cannot be used.
-
-    """
-    t_start = time.perf_counter()
-    sw = cfg.sweep
-    keys_swept, combos = sw.combinations()
-    if not combos:
-        raise ConfigError("the sweep grid is empty", key="sweep.grid", file=cfg.source)
-    pc = cfg.planner(sw.planner)
-    pcs = [dataclasses.replace(pc, params={**pc.params, **combo}) for combo in combos]
-    planners = [build_planner(p) for p in pcs]
-    _validate_config(list(zip(pcs, planners, strict=True)), cfg)
-    check_out_dir(cfg.out, mode)
-    problems = build_problems(cfg)
-    out_dir = cfg.out
-    create_out_dir(out_dir)
-    if mode == "overwrite":
-        remove_files(out_dir, SWEEP_FILES)
-    mesh = runtime.device_mesh()
-    keys = runtime.problem_keys(cfg.seed, len(problems))
-    calls = runtime.num_calls(len(combos), sw.chunk_size, mesh)
-    with Progress(calls, f"sweep {pc.label}") as bar:
-        out = runtime.solve_sweep(problems, planners, keys, solve_kwargs(cfg),
-                                  chunk_size=sw.chunk_size, mesh=mesh, progress=bar,
-                                  warmup=cfg.warmup)
-    size = out.call_size
-    res = out.result
-    stats = [report.sweep_stats(res.success[i], res.cost[i], res.iterations[i])
-             for i in range(len(combos))]
-    report.write_sweep_csv(os.path.join(out_dir, "sweep.csv"), keys_swept, combos, stats)
-    names = STATUS_NAMES
-    rows_jsonl = []
-    for i, combo in enumerate(combos):
-        for j, name in enumerate(problems.names):
-            rows_jsonl.append({
-                **combo, "problem": name, "planner": pc.name, "label": pc.label,
-                "success": bool(res.success[i, j]), "status": names[int(res.status[i, j])],
-                "iterations": int(res.iterations[i, j]),
-                "cost": report._float(res.cost[i, j]),
-                "min_distance": report._float(res.min_distance[i, j]),
-                "seed_index": int(res.seed_index[i, j])})
-    report.write_jsonl(os.path.join(out_dir, "sweep.jsonl"), rows_jsonl)
-    rows, cols = report.sweep_rows(keys_swept, combos, stats)
-    table_md = report.format_table(rows, cols, markdown=True)
-    shape = sw.shape()
-    notes = [
-        f"{len(combos)} combinations of planner `{pc.label}` x {len(problems)} problem(s) x "
-        f"{cfg.num_seeds} seeds, in {len(out.call_times_s)} compiled call(s) of {size} "
-        f"combinations ({mesh.size} device(s)).",
-        f"Compile {out.compile_time_s:.2f} s; solve {sum(out.call_times_s):.3f} s in total "
-        f"({1e3 * sum(out.call_times_s) / len(combos):.3g} ms per combination).",
-    ]
-    with open(os.path.join(out_dir, "sweep.md"), "w", encoding="utf-8") as fh:
-        fh.write(f"# chomp-jax sweep: {cfg.source}\n\n{table_md}\n\n"
-                 + "".join(f"- {x}\n" for x in notes))
-    pngs = []
-    if shape is not None and len(shape) == 2:
-        pngs.append(plots.plot_heatmap(
-            keys_swept, [sw.grid[k] for k in keys_swept], stats,
-            os.path.join(out_dir, "sweep_heatmap.png"),
-            title=f"{pc.label} on {cfg.problems.kind} ({len(problems)} problem(s))"))
-    with open(os.path.join(out_dir, "config.yaml"), "w", encoding="utf-8") as fh:
-        fh.write(dump_config(cfg))
-    wall = time.perf_counter() - t_start
-    meta = report.run_metadata(
-        json_safe(config_to_dict(cfg)), command=argv, compile_time_s=out.compile_time_s,
-        wall_time_s=wall,
-        extra={"config_file": cfg.source, "x64": cfg.x64, "num_problems": len(problems),
-               "num_combinations": len(combos), "combinations_per_call": size,
-               "call_times_s": out.call_times_s,
-               "solve_time_total_s": float(np.sum(out.call_times_s)),
-               "num_devices": mesh.size,
-               "files": sorted({"sweep.csv", "sweep.jsonl", "sweep.md", "config.yaml",
-                                "metadata.json", *(os.path.basename(p) for p in pngs)})})
-    report.write_json(os.path.join(out_dir, "metadata.json"), meta)
-    print(report.format_table(rows, cols))
-    print("\n" + "\n".join(notes))
-    print(f"\nwrote {out_dir}/: sweep.csv sweep.md sweep.jsonl metadata.json config.yaml "
-          + " ".join(os.path.basename(p) for p in pngs))
-    return 0

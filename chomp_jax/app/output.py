@@ -22,8 +22,8 @@ RUN_FILES = ("results.jsonl", "summary.md", "metadata.json", "config.yaml",
              "trajectories.npz", "timing.png", "view.html")
 """Every file ``chomp-jax run`` may write into its folder."""
 
-SWEEP_FILES = ("sweep.csv", "sweep.md", "sweep.jsonl", "metadata.json", "config.yaml",
-               "sweep_heatmap.png")
+SWEEP_FILES = ("sweep.csv", "sweep.md", "sweep.jsonl", "sweep_items.jsonl", "metadata.json",
+               "config.yaml", "sweep_heatmap.png", "sweep_pareto.png")
 """Every file ``chomp-jax sweep`` may write into its folder."""
 
 MODES = ("new", "resume", "overwrite")

@@ -251,6 +251,54 @@ def plot_heatmap(keys: Sequence[str], values: Sequence[Sequence[float]],
     return _save(fig, path)
 
 
+def plot_sweep_pareto(labels: Sequence[str], stats: Sequence[Mapping[str, Any]], path: str,
+                      title: str = "") -> str:
+    """Validated success rate against median time to a valid trajectory, Pareto front marked.
+
+    One dot per combination; the front (``report.sweep_rank``) joined and labelled.
+    Combinations that solved nothing have no time and are left out (counted in the
+    legend).
+
+    Args:
+      labels: one short text per combination (its hyperparameter values).
+      stats: one ``sweep_stats`` dict per combination, with ``pareto``.
+      path: the PNG file.
+      title: figure title.
+
+    Returns:
+      ``path``.
+    """
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    pts = [(float(s["median_time_s"]), float(s["success_rate"]), lab, bool(s.get("pareto")))
+           for lab, s in zip(labels, stats, strict=True) if s.get("median_time_s") is not None]
+    missing = len(stats) - len(pts)
+    if pts:
+        t = np.array([p[0] for p in pts])
+        r = np.array([p[1] for p in pts])
+        ax.scatter(t, 100 * r, s=18, c="0.6", label=f"{len(pts)} combinations"
+                   + (f" ({missing} solved nothing, not shown)" if missing else ""))
+        front = sorted((p for p in pts if p[3]), key=lambda p: p[0])
+        if front:
+            ft = [p[0] for p in front]
+            fr = [100 * p[1] for p in front]
+            ax.plot(ft, fr, "-o", color="tab:red", ms=6, label="Pareto front")
+            for p in front[:12]:
+                ax.annotate(p[2], (p[0], 100 * p[1]), textcoords="offset points",
+                            xytext=(4, 4), fontsize=7, color="tab:red")
+        if t.min() > 0 and t.max() > 10 * t.min():
+            ax.set_xscale("log")
+    else:
+        ax.text(0.5, 0.5, "no combination solved a problem", ha="center", va="center",
+                transform=ax.transAxes)
+    ax.set_xlabel("median time to a valid trajectory (s)")
+    ax.set_ylabel("validated success rate (%)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return _save(fig, path)
+
+
 def _world_extent_2d(world: Any) -> np.ndarray:
     """(2, 2) [[xmin, ymin], [xmax, ymax]] of the obstacles drawn by ``_draw_world_2d``."""
     pts = []

@@ -39,8 +39,11 @@ RESULT_KEYS = (
 )
 """Keys every ``results.jsonl`` line has (more follow, see ``result_records``)."""
 
-SWEEP_STAT_COLUMNS = ("success_rate", "median_cost", "median_iterations")
-"""Statistics columns of ``sweep.csv`` after one column per swept key."""
+SWEEP_STAT_COLUMNS = ("n", "success_rate", "median_time_s", "p95_time_s",
+                      "median_path_length", "median_duration_s", "median_cost",
+                      "median_iterations", "rank", "pareto")
+"""Columns of ``sweep.csv`` after one column per swept key (``sweep_stats``, then the rank
+by success rate and median time, and whether the combination is on the Pareto front)."""
 
 
 def _float(x: Any) -> float | None:
@@ -581,26 +584,98 @@ def summary_markdown(rows: Sequence[Mapping[str, Any]], *, title: str,
 # Sweeps.
 
 
-def sweep_stats(success: Any, cost: Any, iterations: Any) -> dict[str, float | None]:
+def _quantile(xs: Sequence[float], q: float) -> float | None:
+    return float(np.quantile(np.asarray(xs, dtype=np.float64), q)) if len(xs) else None
+
+
+def sweep_stats(success: Any, cost: Any, iterations: Any, time_s: Any = None,
+                path_length: Any = None, duration_s: Any = None) -> dict[str, float | None]:
     """Statistics of one hyperparameter combination over its problems.
 
+    Times, path lengths and motion times are taken over the problems it solved (a valid
+    trajectory); cost and iterations over every problem.
+
     Args:
-      success: (N,) bool per problem.
+      success: (N,) bool per problem (validated: the fine check passed).
       cost: (N,) final cost per problem.
       iterations: (N,) iterations per problem.
+      time_s: (N,) wall time per problem (None: no time columns).
+      path_length: (N,) joint-space path length per problem (None entries allowed).
+      duration_s: (N,) motion time of the timed trajectory (None entries: not timed).
 
     Returns:
-      ``success_rate``, ``median_cost`` (over finite costs; None if none) and
-      ``median_iterations``.
-
+      ``n``, ``success_rate``, ``median_time_s``, ``p95_time_s``, ``median_path_length``,
+      ``median_duration_s``, ``median_cost`` (over finite costs), ``median_iterations``;
+      None where no value exists.
     """
+    ok = np.asarray(success, dtype=bool).reshape(-1)
     cost = np.asarray(cost, dtype=np.float64)
     finite = cost[np.isfinite(cost)]
+
+    def solved(xs: Any) -> list[float]:
+        if xs is None:
+            return []
+        return [float(x) for x, s in zip(xs, ok, strict=True)
+                if s and x is not None and math.isfinite(float(x))]
+
+    times = solved(time_s)
     return {
-        "success_rate": float(np.mean(np.asarray(success, dtype=np.float64))),
+        "n": int(ok.size),
+        "success_rate": float(np.mean(ok)) if ok.size else 0.0,
+        "median_time_s": _quantile(times, 0.5),
+        "p95_time_s": _quantile(times, 0.95),
+        "median_path_length": _quantile(solved(path_length), 0.5),
+        "median_duration_s": _quantile(solved(duration_s), 0.5),
         "median_cost": float(np.median(finite)) if finite.size else None,
         "median_iterations": float(np.median(np.asarray(iterations, dtype=np.float64))),
     }
+
+
+def sweep_rank(stats: Sequence[Mapping[str, Any]]) -> tuple[list[int], list[bool]]:
+    """Rank combinations (1 = best) and mark the Pareto front of success vs time.
+
+    The order: higher ``success_rate`` first, then lower ``median_time_s`` (none: last),
+    then lower ``median_path_length``. A combination is on the front when no other has a
+    success rate at least as high and a median time at least as low, one of them strictly
+    (combinations that solved nothing are never on it).
+
+    Returns:
+      ``(rank, pareto)``, one entry per combination, in the input order.
+    """
+    inf = float("inf")
+
+    def t(s: Mapping[str, Any]) -> float:
+        return inf if s.get("median_time_s") is None else float(s["median_time_s"])
+
+    def key(i: int) -> tuple[float, float, float]:
+        s = stats[i]
+        length = s.get("median_path_length")
+        return (-float(s["success_rate"]), t(s), inf if length is None else float(length))
+
+    order = sorted(range(len(stats)), key=key)
+    rank = [0] * len(stats)
+    for r, i in enumerate(order):
+        rank[i] = r + 1
+    pareto = []
+    for s in stats:
+        if s["success_rate"] <= 0 or t(s) == inf:
+            pareto.append(False)
+            continue
+        dominated = any(
+            o["success_rate"] >= s["success_rate"] and t(o) <= t(s)
+            and (o["success_rate"] > s["success_rate"] or t(o) < t(s)) for o in stats)
+        pareto.append(not dominated)
+    return rank, pareto
+
+
+def _csv_value(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    return repr(float(v))
 
 
 def write_sweep_csv(path: str, keys: Sequence[str], combos: Sequence[Mapping[str, Any]],
@@ -611,24 +686,34 @@ def write_sweep_csv(path: str, keys: Sequence[str], combos: Sequence[Mapping[str
       path: the CSV file.
       keys: swept hyperparameter names.
       combos: one mapping per combination (values of ``keys``; missing ones are blank).
-      stats: one ``sweep_stats`` dict per combination.
+      stats: one dict per combination: ``sweep_stats`` plus ``rank`` and ``pareto``.
 
     """
     with open(path, "w", encoding="utf-8", newline="") as fh:
         w = csv.writer(fh)
         w.writerow([*keys, *SWEEP_STAT_COLUMNS])
         for combo, st in zip(combos, stats, strict=True):
-            w.writerow([*("" if combo.get(k) is None else repr(float(combo[k])) for k in keys),
-                        *("" if st[c] is None else repr(float(st[c])) for c in SWEEP_STAT_COLUMNS)])
+            w.writerow([*(_csv_value(combo.get(k)) for k in keys),
+                        *(_csv_value(st.get(c)) for c in SWEEP_STAT_COLUMNS)])
 
 
 def sweep_rows(keys: Sequence[str], combos: Sequence[Mapping[str, Any]],
-               stats: Sequence[Mapping[str, Any]]) -> tuple[list[dict[str, Any]], list[Any]]:
-    """Rows and column spec for ``format_table`` of a sweep."""
-    rows = [{**c, **s} for c, s in zip(combos, stats, strict=True)]
-    cols = [(k, k, "{:.4g}") for k in keys]
-    cols += [("success_rate", "success", "{:.0%}"), ("median_cost", "median cost", "{:.4g}"),
-             ("median_iterations", "median iters", "{:g}")]
+               stats: Sequence[Mapping[str, Any]], *, ranked: bool = False,
+               timed: bool = False) -> tuple[list[dict[str, Any]], list[Any]]:
+    """Rows and column spec for ``format_table`` of a sweep (best first when ``ranked``)."""
+    rows = [{**c, **s, "front": "*" if s.get("pareto") else ""}
+            for c, s in zip(combos, stats, strict=True)]
+    if ranked:
+        rows.sort(key=lambda r: r["rank"])
+    cols: list[Any] = [("rank", "rank", "{:d}")] if ranked else []
+    cols += [(k, k, "{:.4g}") for k in keys]
+    cols += [("success_rate", "success", "{:.1%}"),
+             ("median_time_s", "median time (s)", "{:.3g}"),
+             ("p95_time_s", "p95 time (s)", "{:.3g}"),
+             ("median_path_length", "median length (rad)", "{:.3g}")]
+    if timed:
+        cols.append(("median_duration_s", "median motion (s)", "{:.3g}"))
+    cols += [("median_iterations", "median iters", "{:g}"), ("front", "Pareto", "{}")]
     return rows, cols
 
 

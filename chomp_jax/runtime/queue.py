@@ -143,7 +143,8 @@ class Engine:
         ``solve_batched``).
 
     Attributes:
-      compile_time_s: lowering + compilation time so far.
+      compile_time_s: lowering + compilation time so far, with one untimed warm-up call of
+        every compiled function.
       compiles: how many times the engine's functions were compiled (one per input shape).
     """
 
@@ -161,11 +162,17 @@ class Engine:
         self.compiles = 0
         self._compiled: dict[str, Any] = {}
 
-    def _get(self, kind: str, build: Callable[[], Any], *example: Any) -> Any:
+    def _get(self, kind: str, build: Callable[[], Any], *example: Any,
+             warm: Callable[[Any], Any] | None = None) -> Any:
         key = kind + _signature(example)
         if key not in self._compiled:
             t0 = time.perf_counter()
-            self._compiled[key] = build()
+            compiled = build()
+            if warm is not None:
+                # The first call of an executable carries a one-off overhead: paid here,
+                # untimed, so that no item's time holds it.
+                jax.block_until_ready(warm(compiled))
+            self._compiled[key] = compiled
             self.compile_time_s += time.perf_counter() - t0
             self.compiles += 1
         return self._compiled[key]
@@ -239,7 +246,8 @@ def _run_loop(eng, problems, stacked, items, keys, opts, width, mjx, on_done) ->
         return p, jax.tree.map(lambda x: x[c], stacked), keys[j]
 
     first = args(0)
-    compiled = eng._get("loop", lambda: fn.lower(*first).compile(), *first)
+    compiled = eng._get("loop", lambda: fn.lower(*first).compile(), *first,
+                        warm=lambda c: c(*first))
     out: dict[str, Any] = {}
     times = np.zeros(m)
     template = None
@@ -265,7 +273,8 @@ def _run_vmap(eng, problems, stacked, items, keys, opts, width, mjx, on_done) ->
     axes = problem_axes(first[0])
     fn = _xla.cpu_jit(jax.vmap(lambda p, pl, k: solve(p, pl, k, **opts),
                                in_axes=(axes, 0, 0)), mjx=mjx)
-    compiled = eng._get("vmap", lambda: fn.lower(*first).compile(), *first)
+    compiled = eng._get("vmap", lambda: fn.lower(*first).compile(), *first,
+                        warm=lambda c: c(*first))
     out: dict[str, Any] = {}
     times = np.zeros(m)
     template, calls = None, 0
@@ -318,7 +327,12 @@ def _run_queue(eng, problems, stacked, items, keys, opts, width, mjx, on_done) -
                 refill_fn.lower(jax.ShapeDtypeStruct((width,), bool), state_shape,
                                 state_shape).compile())
 
-    init_c, step_c, finish_c, refill_c = eng._get("queue", build, *lane_in)
+    def warm(fns: Any) -> Any:
+        s0 = fns[0](*lane_in)
+        s1, _ = fns[1](*lane_in, s0)
+        return fns[2](*lane_in, s1), fns[3](np.zeros(width, bool), s0, s1)
+
+    init_c, step_c, finish_c, refill_c = eng._get("queue", build, *lane_in, warm=warm)
 
     out: dict[str, Any] = {}
     times = np.zeros(m)

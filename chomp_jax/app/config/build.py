@@ -28,6 +28,7 @@ from chomp_jax.app.config.registry import (
     yaml_scalar,
 )
 from chomp_jax.app.config.schema import (
+    SWEEP_SOLVE_KEYS,
     Config,
     ConfigError,
     PlannerConfig,
@@ -183,20 +184,19 @@ def _check_param(value: Any, spec: ParamSpec, key: str, file: str | None) -> Any
 
 def _build_sweep(raw: Any, planners: tuple[PlannerConfig, ...], registry: Mapping[str, type],
                  ctx: Context) -> SweepConfig:
-    """Build the sweep section: only traced scalar hyperparameters of one planner."""
+    """Build the sweep section: the grid against the swept planner's fields, the rest typed.
+
+    Grid keys: traced scalar hyperparameters (floats), integer static ones (ints: one
+    compile per value) and ``SWEEP_SOLVE_KEYS``; space keys: traced ones only.
+    """
     if raw is None:
         raw = {}
     if not isinstance(raw, Mapping):
         raise ConfigError(f"expected a mapping, got {describe(raw)}", key="sweep",
                           file=ctx.file)
-    known = [f.name for f in dataclasses.fields(SweepConfig)]
-    for k in raw:
-        if k not in known:
-            unknown_key(f"sweep.{k}", str(k), known, ctx.file, "'sweep'")
-    label = check(raw.get("planner"), str | None, "sweep.planner", ctx.file)
-    chunk = check(raw.get("chunk_size", 64), int, "sweep.chunk_size", ctx.file)
-    if chunk < 1:
-        raise ConfigError(f"must be >= 1, got {chunk}", key="sweep.chunk_size", file=ctx.file)
+    rest = {k: v for k, v in raw.items() if k not in ("grid", "space")}
+    base = _build(SweepConfig, rest, "sweep", ctx)
+    label = base.planner
     labels = [p.label for p in planners]
     if label is not None and label not in labels:
         raise ConfigError(f"no planner labelled {label!r} (planners: {', '.join(labels)})",
@@ -204,15 +204,22 @@ def _build_sweep(raw: Any, planners: tuple[PlannerConfig, ...], registry: Mappin
     pc = planners[labels.index(label)] if label is not None else planners[0]
     specs = param_specs(registry[pc.name])
 
-    def check_name(name: str, key: str) -> None:
+    def check_name(name: str, key: str, static_ok: bool = True) -> None:
+        if name in SWEEP_SOLVE_KEYS and static_ok:
+            return
         if name not in specs:
-            unknown_key(key, name, list(specs), ctx.file, f"planner '{pc.name}'")
-        if specs[name].static:
-            raise ConfigError(
-                f"'{name}' is static (changing it recompiles) and cannot be swept in one "
-                "compiled call; run one config per value instead", key=key, file=ctx.file)
+            known = list(specs) + (list(SWEEP_SOLVE_KEYS) if static_ok else [])
+            unknown_key(key, name, known, ctx.file, f"planner '{pc.name}'")
+        spec = specs[name]
+        if spec.static and not (static_ok and spec.type is int and spec.choices is None):
+            what = ("only traced (float) hyperparameters have a range" if not static_ok
+                    else "only integer static hyperparameters can be swept (one compile "
+                    "per value); run one config per value instead")
+            raise ConfigError(f"'{name}' is static: {what}", key=key, file=ctx.file)
 
     def check_value(name: str, v: Any, key: str) -> Any:
+        if name in SWEEP_SOLVE_KEYS or specs[name].static:
+            return check(v, int, key, ctx.file)
         if specs[name].vector and isinstance(v, list | tuple):
             raise ConfigError("per-joint vectors cannot be swept; give scalars", key=key,
                               file=ctx.file)
@@ -247,7 +254,51 @@ def _build_sweep(raw: Any, planners: tuple[PlannerConfig, ...], registry: Mappin
     else:
         raise ConfigError(f"expected a mapping of lists or a list of mappings, got "
                           f"{describe(grid_raw)}", key="sweep.grid", file=ctx.file)
-    return SweepConfig(planner=label, grid=grid, chunk_size=chunk)
+
+    space_raw = raw.get("space") or {}
+    if not isinstance(space_raw, Mapping):
+        raise ConfigError(f"expected a mapping hyperparameter -> [low, high], got "
+                          f"{describe(space_raw)}", key="sweep.space", file=ctx.file)
+    space: dict[str, Any] = {}
+    for name, rng in space_raw.items():
+        key = f"sweep.space.{name}"
+        check_name(str(name), key, static_ok=False)
+        log = False
+        if isinstance(rng, Mapping):
+            for k in rng:
+                if k not in ("low", "high", "log"):
+                    unknown_key(f"{key}.{k}", str(k), ["low", "high", "log"], ctx.file,
+                                f"'{key}'")
+            if "low" not in rng or "high" not in rng:
+                raise ConfigError("needs 'low' and 'high'", key=key, file=ctx.file)
+            low, high = rng["low"], rng["high"]
+            log = check(rng.get("log", False), bool, f"{key}.log", ctx.file)
+        elif isinstance(rng, list | tuple) and len(rng) == 2:
+            low, high = rng
+        else:
+            raise ConfigError(f"expected [low, high] or {{low, high, log}}, got "
+                              f"{describe(rng)}", key=key, file=ctx.file)
+        low = check(low, float, f"{key}.low", ctx.file)
+        high = check(high, float, f"{key}.high", ctx.file)
+        if not low < high:
+            raise ConfigError(f"needs low < high, got [{low}, {high}]", key=key,
+                              file=ctx.file)
+        if log and not low > 0:
+            raise ConfigError(f"a log range needs low > 0, got {low}", key=key,
+                              file=ctx.file)
+        space[str(name)] = {"low": low, "high": high, "log": bool(log)}
+    if base.search == "grid" and space:
+        raise ConfigError("a range is used by sweep.search 'random' or 'tpe'; the grid "
+                          "search sweeps sweep.grid", key="sweep.space", file=ctx.file)
+    if base.search != "grid":
+        if grid:
+            raise ConfigError(f"sweep.search {base.search!r} draws its combinations from "
+                              "sweep.space; leave sweep.grid empty", key="sweep.grid",
+                              file=ctx.file)
+        if not space:
+            raise ConfigError(f"sweep.search {base.search!r} needs ranges in sweep.space",
+                              key="sweep.space", file=ctx.file)
+    return dataclasses.replace(base, grid=grid, space=space)
 
 
 def _check_options(kind: str, options: dict[str, Any], file: str | None) -> None:

@@ -67,6 +67,8 @@ def schema_doc(registry: Mapping[str, type] | None = None) -> str:
                 default, name = default_planners(), "list of planners"
             elif f.name == "grid":
                 name = "mapping of lists, or list of mappings"
+            elif f.name == "space":
+                name = "mapping of ranges"
             elif f.name == "backend":
                 name = " | ".join(repr(b) for b in backends())
             rows.append(_row([f"`{key}`", name, _fmt_default(default),
@@ -85,7 +87,8 @@ def schema_doc(registry: Mapping[str, type] | None = None) -> str:
                                _fmt_default(spec.default)]))
         parts.append("")
     parts += [
-        "Static planner keys recompile when changed and cannot be swept; traced keys can.",
+        "Static planner keys recompile when changed: a sweep compiles once per value of its "
+        "integer static keys and shares that compile among the traced keys' values.",
         "Override any key with `--set dotted.key=value` (value parsed as YAML); planners are "
         "addressed by index or label: `--set planners.0.step_size=0.2`, "
         "`--set planners.stomp.num_iterations=50`.",

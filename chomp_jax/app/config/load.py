@@ -114,10 +114,9 @@ def config_to_dict(cfg: Config) -> dict[str, Any]:
         elif f.name == "sweep":
             grid = value.grid
             out[f.name] = {
-                "planner": value.planner,
+                **_plain(dataclasses.asdict(value)),
                 "grid": ({k: list(v) for k, v in grid.items()} if isinstance(grid, Mapping)
                          else [dict(c) for c in grid]),
-                "chunk_size": value.chunk_size,
             }
         else:
             out[f.name] = _plain(dataclasses.asdict(value)

@@ -124,9 +124,16 @@ class PlannerConfig:
     params: dict[str, Any]
 
 
+SWEEP_SOLVE_KEYS = ("num_waypoints", "num_seeds")
+"""Top-level config keys a sweep grid may hold (static: one compile per value)."""
+
+SEARCHES = ("grid", "random", "tpe")
+"""Values of ``sweep.search``."""
+
+
 @dataclass(frozen=True)
 class SweepConfig:
-    """A hyperparameter grid (or list of combinations) solved in one compiled vmapped call."""
+    """Hyperparameter combinations x problems, solved by a work queue of compiled batches."""
 
     planner: str | None = _field(
         None, "Label of the planner to sweep (null: the first planner)."
@@ -135,16 +142,63 @@ class SweepConfig:
         {},
         "Either a mapping `hyperparameter: [values]` (the Cartesian product, first key "
         "slowest) or a list of mappings `{hyperparameter: value}` (explicit combinations). "
-        "Only traced (float) hyperparameters can be swept in one compile.",
+        "Traced (float) hyperparameters share one compile; integer static ones "
+        "(`num_iterations`, `num_rollouts`, and the top-level `num_waypoints`, "
+        "`num_seeds`) compile once per static combination, shared by its traced ones.",
     )
     chunk_size: int = _field(
         64,
-        "Combinations per compiled call; the last chunk is padded so it does not recompile.",
+        "Lanes of the compiled batch: (combination, problem) items solved side by side "
+        "(fewer when a static combination has fewer items); every call has this many, the "
+        "last padded.",
         minimum=1,
     )
+    engine: Literal["queue", "vmap", "loop"] = _field(
+        "queue",
+        "`queue`: a lane whose item stopped is refilled with the next item after every "
+        "block (`chomp_jax.runtime.queue`); `vmap`: one vmapped solve per chunk of items, "
+        "which runs until its slowest item stops; `loop`: a Python loop over one compiled "
+        "solve.",
+    )
+    executor: Literal["inprocess", "local", "ray"] = _field(
+        "inprocess",
+        "Where the tasks run: `inprocess` (this process), `local` (`workers` processes on "
+        "this machine) or `ray` (`workers` Ray actors; `pip install 'chomp_jax[ray]'`). "
+        "Workers keep their compiled functions and the persistent compilation cache across "
+        "tasks; a dead worker's tasks are retried. `--executor` overrides it.",
+    )
+    workers: int = _field(
+        2, "Worker processes or Ray actors (`executor` `local` / `ray`); `--workers`.",
+        minimum=1)
+    address: str | None = _field(
+        None, "`executor: ray`: address of a running Ray cluster (null: start a local one "
+        "with `workers` CPUs); `--address`.")
+    task_size: int = _field(
+        0, "(combination, problem) items per task sent to a worker (0: 4 x `chunk_size`); "
+        "results stream back to the driver a task at a time.", minimum=0)
+    max_retries: int = _field(
+        3, "Times a task whose worker died is run again (on a new worker) before the sweep "
+        "fails.", minimum=0)
+    search: Literal["grid", "random", "tpe"] = _field(
+        "grid",
+        "`grid`: the combinations of `grid`; `random`: `trials` combinations drawn "
+        "uniformly (log-uniformly for `log: true`) from `space`, seeded by `seed`; `tpe`: "
+        "`trials` combinations proposed by Optuna's TPE sampler (`pip install "
+        "'chomp_jax[search]'`), `batch` at a time, minimizing the objective (validated "
+        "success rate first, median time to a valid trajectory second).",
+    )
+    space: dict[str, Any] = _field(
+        {},
+        "`random` / `tpe`: traced hyperparameter -> `[low, high]` or `{low: ..., high: ..., "
+        "log: true}` (log scale; low > 0).",
+    )
+    trials: int = _field(16, "`random` / `tpe`: combinations to try.", minimum=1)
+    batch: int = _field(
+        4, "`tpe`: combinations proposed and solved per round (in parallel over the "
+        "workers) before the sampler sees their results.", minimum=1)
 
     def combinations(self) -> tuple[tuple[str, ...], list[dict[str, Any]]]:
-        """Return the swept keys and the list of combinations, in order.
+        """Return the swept keys and the list of combinations of ``grid``, in order.
 
         Returns:
           ``(keys, combos)``: the swept hyperparameter names and one dict per combination.
