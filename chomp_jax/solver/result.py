@@ -43,6 +43,13 @@ class Result(NamedTuple):
       position_error: () metres, forward kinematics of the last waypoint against a pose
         goal (the largest over its links); None unless the goal is a pose.
       orientation_error: () radians, likewise.
+      first_valid_cost: () the planner's objective of the first valid trajectory the solve
+        found (NaN: none); with ``polish_blocks`` > 0 ``cost`` ≤ it on success, else equal.
+      first_valid_trajectory: (T, dof) that first valid trajectory (the returned one when
+        nothing was polished; meaningless where ``first_valid_cost`` is NaN).
+      first_valid_duration: () its motion time in seconds under the ``timing`` spec (NaN:
+        none); None without ``timing``.
+      polished_blocks: () int32 blocks the solve ran after its first valid trajectory.
     """
 
     trajectory: jax.Array
@@ -62,6 +69,10 @@ class Result(NamedTuple):
     goal_index: Any = None
     position_error: Any = None
     orientation_error: Any = None
+    first_valid_cost: Any = None
+    first_valid_trajectory: Any = None
+    first_valid_duration: Any = None
+    polished_blocks: Any = None
 
     def status_names(self) -> np.ndarray:
         """Status names with the same shape as ``status``."""

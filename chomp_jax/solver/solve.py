@@ -15,6 +15,7 @@ budget is spent. Finished seeds are frozen by masks, so shapes never change.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable
 from functools import partial
 from typing import Any, NamedTuple
@@ -98,6 +99,10 @@ GLOBAL_POLISH_BLOCKS = 3
 ends the solve: the first valid candidate still has the global path's corners, so it is
 kept (``LoopState.fallback``) and smoothed further; the last valid one is returned."""
 
+POLISH_BLOCKS = 0
+"""Default ``solve(..., polish_blocks=...)``: blocks of polishing after the first valid
+trajectory (0: the first valid trajectory ends the solve)."""
+
 GLOBAL_BLOCKS = 5
 """Most blocks the optimizer gets after a restart along a global path whose own waypoints
 passed the check; then the last valid trajectory (those waypoints, or a kept candidate) is
@@ -127,6 +132,15 @@ class LoopState(NamedTuple):
       restart_block: () block at which the seeds restarted along the global path.
       fallback_seed: () seed index of ``fallback`` (−1: the global path's waypoints).
       attempts: () global-stage runs so far.
+      best: (T, dof) the best valid trajectory seen since the first valid one, by the
+        planner's objective (``polish_blocks`` > 0; else unused).
+      best_check: ``Check`` of ``best`` (fails where there is none).
+      best_cost: () the planner's objective of ``best`` (inf where there is none).
+      best_seed: () seed index of ``best``.
+      first_valid: (T, dof) the first valid trajectory (the one a solve without polishing
+        returns).
+      first_cost: () its objective (NaN where there is none).
+      first_block: () block after which it was found (−1: none yet).
     """
 
     block: jax.Array
@@ -145,6 +159,13 @@ class LoopState(NamedTuple):
     restart_block: jax.Array
     fallback_seed: jax.Array
     attempts: jax.Array
+    best: jax.Array
+    best_check: Check
+    best_cost: jax.Array
+    best_seed: jax.Array
+    first_valid: jax.Array
+    first_cost: jax.Array
+    first_block: jax.Array
 
 
 def _where_seeds(mask: jax.Array, a: Any, b: Any) -> Any:
@@ -202,6 +223,7 @@ def solve(
     seeding: str = "auto",
     curve: str = "spline",
     timing: TimingSpec | None = None,
+    polish_blocks: int = POLISH_BLOCKS,
     num_goals: int = NUM_GOALS,
     goal_strategy: str = "sequential",
     ik_options: Any = None,
@@ -271,6 +293,16 @@ def solve(
       timing: static optional ``TimingSpec``: the returned trajectory's spline is timed
         under its limits in the same call (``Result.timed``; None: not timed). Timing
         follows the spline, so it goes with ``curve="spline"``.
+      polish_blocks: static; after the first valid trajectory the seeds keep optimizing for
+        up to this many blocks (within the ``num_iterations`` budget). Each of these blocks
+        fine-checks the seed of lowest objective among those free at their waypoints, and
+        the valid trajectory of lowest objective seen (the first valid one included) is
+        returned: never an invalid one, never one of higher objective than the first
+        valid. No seed restarts and the global stage does not run while polishing.
+        ``Result.first_valid_cost`` / ``first_valid_trajectory`` /
+        ``first_valid_duration`` describe the first valid trajectory,
+        ``Result.polished_blocks`` counts the blocks run after it. 0: the first valid
+        trajectory ends the solve.
       num_goals: static; a pose goal is planned to this many IK solutions (at most).
       goal_strategy: static, for a goal set or a pose goal: ``"sequential"`` (default) plans
         to the goals one by one, nearest the start first, until one succeeds;
@@ -291,7 +323,8 @@ def solve(
             num_waypoints=num_waypoints, num_seeds=num_seeds, backend=backend,
             check_resolution=check_resolution, check_points=check_points,
             max_check_chunks=max_check_chunks, check_every=check_every, cost_fn=cost_fn,
-            restarts=restarts, seeding=seeding, curve=curve, timing=timing)
+            restarts=restarts, seeding=seeding, curve=curve, timing=timing,
+            polish_blocks=polish_blocks)
         return solve_goal_set(solve, problem, planner, key, terms, num_goals=num_goals,
                               goal_strategy=goal_strategy, ik_options=ik_options,
                               **options).result
@@ -300,7 +333,7 @@ def solve(
                       check_resolution=check_resolution, check_points=check_points,
                       max_check_chunks=max_check_chunks, check_every=check_every,
                       cost_fn=cost_fn, restarts=restarts, seeding=seeding, curve=curve,
-                      timing=timing)
+                      timing=timing, polish_blocks=polish_blocks)
     return loop.finish(jax.lax.while_loop(loop.running, loop.advance, loop.init()))
 
 
@@ -328,7 +361,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                check_points: int = 1024, max_check_chunks: int = MAX_CHECK_CHUNKS,
                check_every: int = 10, cost_fn: Callable | None = None,
                restarts: bool = True, seeding: str = "auto", curve: str = "spline",
-               timing: TimingSpec | None = None) -> Loop:
+               timing: TimingSpec | None = None,
+               polish_blocks: int = POLISH_BLOCKS) -> Loop:
     """The loop of ``solve`` on a joint-goal problem, as ``Loop`` (same options as ``solve``).
 
     Every function closes over the arguments only, so ``build_loop`` may be called again,
@@ -341,6 +375,10 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         raise ValueError(f"seeding must be one of {SEEDING}, got {seeding!r}")
     if curve not in CURVES:
         raise ValueError(f"curve must be one of {CURVES}, got {curve!r}")
+    if (isinstance(polish_blocks, bool) or not isinstance(polish_blocks, numbers.Integral)
+            or polish_blocks < 0):
+        raise ValueError(f"polish_blocks must be an integer >= 0, got {polish_blocks!r}")
+    polish_blocks = int(polish_blocks)
     if timing is not None and curve != "spline":
         raise ValueError("timing follows the spline through the waypoints: it needs "
                          "curve='spline' (the checked curve must be the timed one)")
@@ -384,13 +422,21 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     def full(q):
         return jnp.concatenate([start_b, q, goal_b], axis=1)
 
-    def candidate_check(trajs, nonfinite):
+    def objectives(trajs):
+        # The planner's objective of each seed's trajectory (T, dof) (the polishing
+        # criterion); a non-finite one ranks last.
+        costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(trajs)
+        return jnp.where(jnp.isfinite(costs), costs, jnp.inf)
+
+    def candidate_check(trajs, nonfinite, polishing=None, costs=None):
         # Fine-check only the seed with the best clearance at its waypoints: one seed's
         # check per block instead of every seed's. The loop stops right after a check, so
         # the last check describes the returned trajectory and no final check is needed.
         # With constraint terms the ranking is the smaller of the clearance and the
         # constraints' g at the waypoints (both ≥ 0 for a seed that can pass); the global
         # stage's trigger looks at the clearance alone (its search ignores the terms).
+        # While polishing, the candidate is the seed of lowest objective among those that
+        # can pass (rank ≥ 0), the best-ranked seed where none can.
         coarse = jnp.where(nonfinite, -jnp.inf,
                            jax.vmap(lambda t: min_clearance(problem, t))(trajs))
         rank = coarse
@@ -398,6 +444,10 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             g = jax.vmap(lambda t: waypoint_constraint_min(terms, problem, t))(trajs)
             rank = jnp.where(nonfinite, -jnp.inf, jnp.minimum(coarse, g))
         cand = jnp.argmax(rank)
+        if polishing is not None:
+            free = rank >= 0.0
+            cheapest = jnp.argmin(jnp.where(free, costs, jnp.inf))
+            cand = jnp.where(polishing & jnp.any(free), cheapest, cand)
         check = fine_check(problem, trajs[cand], check_resolution, check_points,
                            max_check_chunks, curve, terms)
         return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
@@ -439,8 +489,27 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     def one_block(s: LoopState) -> LoopState:
         s, _ = jax.lax.scan(one_iteration, s, s.block * check_every + jnp.arange(check_every))
         trajs = full(s.states.q)
-        check, cand, coarse = candidate_check(trajs, s.nonfinite)
-        s = s._replace(block=s.block + 1, check=check, candidate=cand)
+        if polish_blocks:
+            polishing = s.first_block >= 0
+            costs = objectives(trajs)
+            check, cand, coarse = candidate_check(trajs, s.nonfinite, polishing, costs)
+            s = s._replace(block=s.block + 1, check=check, candidate=cand)
+            # The first valid candidate starts the polishing; later valid candidates of
+            # lower objective replace the best one.
+            first = check.valid & ~polishing
+            better = check.valid & (first | (costs[cand] < s.best_cost))
+            s = s._replace(
+                best=jnp.where(better, trajs[cand], s.best),
+                best_check=jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b),
+                                                  check, s.best_check),
+                best_cost=jnp.where(better, costs[cand], s.best_cost),
+                best_seed=jnp.where(better, cand, s.best_seed),
+                first_valid=jnp.where(first, trajs[cand], s.first_valid),
+                first_cost=jnp.where(first, costs[cand], s.first_cost),
+                first_block=jnp.where(first, s.block, s.first_block))
+        else:
+            check, cand, coarse = candidate_check(trajs, s.nonfinite)
+            s = s._replace(block=s.block + 1, check=check, candidate=cand)
         if seeding != "local":
             # Along a global path, a valid candidate is kept while the optimizer goes on
             # smoothing (the path's corners are still in it) for GLOBAL_POLISH_BLOCKS.
@@ -459,6 +528,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                 ((s.block == AUTO_FIRST_BLOCK) & (coarse < 0.0) & ~s.global_seeded)
                 | ((since > 0) & (since % AUTO_LATE_BLOCK == 0))) & (
                     s.attempts < GLOBAL_ATTEMPTS)
+            if polish_blocks:
+                need = need & (s.first_block < 0)
             s = _run_if(need, restart_globally, s)
             check = s.check
         if restarts:
@@ -467,6 +538,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             fresh = make_seeds(problem, metric, k_restart, num_seeds, num_waypoints,
                                planner.seed_noise, include_line=False)
             stalled = s.done & ~s.nonfinite & ~check.valid
+            if polish_blocks:
+                stalled = stalled & (s.first_block < 0)
             s = s._replace(states=_where_seeds(stalled, init(fresh), s.states),
                            done=s.done & ~stalled, key=key,
                            stall=jnp.where(stalled, 0, s.stall))
@@ -478,6 +551,11 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         spent = s.fallback_check.valid & (since >= GLOBAL_BLOCKS)
         # Start or goal in collision: no trajectory can pass (the endpoints never move).
         infeasible = (s.block > 0) & s.check.finite & ~s.check.endpoints_free
+        if polish_blocks:
+            # A valid trajectory ends the solve once it has been polished long enough.
+            polished = (s.first_block >= 0) & (s.block - s.first_block >= polish_blocks)
+            return ((s.block < num_blocks) & ~(polished & ~polishing) & ~jnp.all(s.done)
+                    & ~spent & ~infeasible)
         return ((s.block < num_blocks) & ~(s.check.valid & ~polishing) & ~jnp.all(s.done)
                 & ~spent & ~infeasible)
 
@@ -497,7 +575,11 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
             stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
             fallback_check=fallback_check0, restart_block=jnp.asarray(0),
-            fallback_seed=jnp.asarray(-1, jnp.int32), attempts=global_attempts0)
+            fallback_seed=jnp.asarray(-1, jnp.int32), attempts=global_attempts0,
+            best=seeds[0], best_check=Check.failed(dtype, len(terms)),
+            best_cost=jnp.asarray(jnp.inf, dtype), best_seed=jnp.asarray(-1, jnp.int32),
+            first_valid=seeds[0], first_cost=jnp.asarray(jnp.nan, dtype),
+            first_block=jnp.asarray(-1, jnp.int32))
 
     def finish(s: LoopState) -> Result:
         # The last check failed, but a trajectory since the global restart passed (and its
@@ -511,11 +593,40 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                                        s.fallback_check, s.check)
         traj = jnp.where(use_fallback, both[1], both[0])
         cost = jnp.where(use_fallback, costs[1], costs[0])
-        code = _status(check, s.nonfinite & ~use_fallback, s.done[best])
+        nonfinite = s.nonfinite & ~use_fallback
+        if polish_blocks:
+            # The best valid trajectory since the first valid one, if there is one.
+            use_best = s.best_check.valid
+            index = jnp.where(use_best, s.best_seed, index).astype(jnp.int32)
+            best = jnp.maximum(index, 0)
+            check = jax.tree_util.tree_map(lambda a, b: jnp.where(use_best, a, b),
+                                           s.best_check, check)
+            traj = jnp.where(use_best, s.best, traj)
+            cost = jnp.where(use_best, s.best_cost, cost)
+            nonfinite = nonfinite & ~use_best
+            # No optimized candidate passed, but the kept global path did: that one is the
+            # first (and only) valid trajectory.
+            found = s.first_block >= 0
+            have_first = found | check.valid
+            first_valid = jnp.where(found, s.first_valid, traj)
+            first_cost = jnp.where(found, s.first_cost, jnp.where(check.valid, cost, jnp.nan))
+            polished = jnp.where(found, s.block - s.first_block, 0)
+        else:
+            first_valid, have_first = traj, check.valid
+            first_cost = jnp.where(have_first, cost, jnp.nan)
+            polished = jnp.zeros((), jnp.int32)
+        code = _status(check, nonfinite, s.done[best])
         # History of the returned seed: cost per accepted iteration, then the final cost.
         hist = s.history[:, best]
         hist = jnp.where(jnp.isnan(hist) | (index < 0), cost, hist)
         hist = jnp.where(jnp.arange(num_iters) < s.iterations[best], hist, cost)
+        timed = first_duration = None
+        if timing is not None:
+            timed = timing.apply(traj)
+            first_duration = timed.duration
+            if polish_blocks:
+                first_duration = timing.apply(first_valid).duration
+            first_duration = jnp.where(have_first, first_duration, jnp.nan)
         return Result(
             trajectory=traj,
             success=(code == Status.SUCCESS),
@@ -528,9 +639,13 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             check_spacing=check.spacing,
             seeds_success=(jnp.arange(num_seeds) == index) & check.valid,
             global_seeded=s.global_seeded,
-            timed=None if timing is None else timing.apply(traj),
+            timed=timed,
             term_values=term_values(terms, problem, traj),
             constraint_min=check.constraint_min,
+            first_valid_cost=first_cost,
+            first_valid_trajectory=first_valid,
+            first_valid_duration=first_duration,
+            polished_blocks=polished.astype(jnp.int32),
         )
 
     return Loop(init_state, one_block, keep_going, finish)

@@ -194,7 +194,8 @@ def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any
       **options: other keyword options of ``solve``; checked when present:
         ``check_every`` (integer >= 1), ``check_points`` (integer >= 1) and
         ``check_resolution`` (positive and finite), ``timing`` (a ``TimingSpec`` or
-        None, its joint count that of the problem when ``dof`` is given) and ``curve``.
+        None, its joint count that of the problem when ``dof`` is given), ``curve`` and
+        ``polish_blocks`` (integer >= 0).
     """
     if not _is_int(num_waypoints) or num_waypoints < 3:
         raise ValueError(f"num_waypoints must be an integer >= 3 (start, goal and one "
@@ -211,6 +212,10 @@ def validate_options(num_waypoints: Any = 32, num_seeds: Any = 4, **options: Any
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v) \
                 or v <= 0:
             raise ValueError(f"check_resolution must be positive and finite, got {v!r}")
+    if "polish_blocks" in options:
+        v = options["polish_blocks"]
+        if not _is_int(v) or v < 0:
+            raise ValueError(f"polish_blocks must be an integer >= 0, got {v!r}")
     if "num_goals" in options:
         v = options["num_goals"]
         if not _is_int(v) or v < 1:
