@@ -96,3 +96,32 @@ def test_polish_blocks_bad_values_raise(bad):
         validate_options(polish_blocks=bad)
     with pytest.raises(ValueError, match="polish_blocks"):
         cj.solve(seed_point2d(), cj.Chomp(), jax.random.PRNGKey(0), polish_blocks=bad)
+
+
+def test_polish_blocks_config_key(tmp_path):
+    from chomp_jax.app.commands import solve_kwargs
+    from chomp_jax.app.config import (
+        ConfigError,
+        config_from_dict,
+        config_to_dict,
+        dump_config,
+        load_config,
+        schema_doc,
+    )
+    from chomp_jax.solver.solve import POLISH_BLOCKS
+
+    path = tmp_path / "c.yaml"
+    path.write_text("problems: {kind: seed_point2d}\npolish_blocks: 3\n")
+    cfg = load_config(str(path))
+    assert cfg.polish_blocks == 3 and solve_kwargs(cfg)["polish_blocks"] == 3
+    assert config_from_dict(config_to_dict(cfg), file=cfg.source) == cfg
+    (tmp_path / "d.yaml").write_text(dump_config(cfg))
+    assert load_config(str(tmp_path / "d.yaml")).polish_blocks == 3
+    path.write_text("problems: {kind: seed_point2d}\n")
+    assert load_config(str(path)).polish_blocks == POLISH_BLOCKS
+    assert "| `polish_blocks` | int |" in schema_doc()
+    for bad in ("polish_blocks: -1\n", "polish_blocks: 1.5\n",
+                "solve_options: {polish_blocks: 2}\n"):
+        path.write_text("problems: {kind: seed_point2d}\n" + bad)
+        with pytest.raises(ConfigError, match="polish_blocks"):
+            load_config(str(path))

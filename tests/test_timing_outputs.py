@@ -161,8 +161,10 @@ def test_plot_summary_and_metadata(runs):
     jerk = float(np.median([max(r["peak_jerk_ratio"]) for r in recs]))
     summary = (ref / "summary.md").read_text()
     assert "## Motion time" in summary
+    first = float(np.median([r["first_valid_duration_s"] for r in recs]))
+    polished = float(np.median([r["polished_blocks"] for r in recs]))
     row = f"| chomp | tiny | {N_PROBLEMS} | {N_PROBLEMS} | {N_PROBLEMS} | {N_PROBLEMS} | " \
-          f"{median:.3f} | {jerk:.3f} |"
+          f"{median:.3f} | {first:.3f} | {polished:.0f} | {jerk:.3f} |"
     assert row in summary, summary
     meta = json.loads((ref / "metadata.json").read_text())
     assert {"trajectories.npz", "timing.png"} <= set(meta["files"])

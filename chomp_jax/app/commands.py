@@ -203,7 +203,7 @@ def solve_kwargs(cfg: Config, timing: TimingSpec | None = None) -> dict[str, Any
         the options hold no ``timing`` key).
     """
     opts = {"num_waypoints": cfg.num_waypoints, "num_seeds": cfg.num_seeds,
-            "backend": cfg.backend, **cfg.solve_options}
+            "backend": cfg.backend, "polish_blocks": cfg.polish_blocks, **cfg.solve_options}
     if timing is not None:
         opts["timing"] = timing
     return opts

@@ -147,6 +147,12 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
             rec["seeds_success"] = [bool(s) for s in fields["seeds_success"][i]]
         if "global_seeded" in fields:
             rec["global_seeded"] = bool(fields["global_seeded"][i])
+        for k in POLISH_KEYS:
+            if k in fields:
+                v = fields[k][i]
+                rec[k] = int(v) if k == "polished_blocks" else _float(v)
+        if "first_valid_duration" in fields:
+            rec["first_valid_duration_s"] = _float(fields["first_valid_duration"][i])
         for k in GOAL_KEYS:
             if k in fields:
                 v = fields[k][i]
@@ -160,6 +166,12 @@ def result_records(result: Any, problem_names: Sequence[str], *, planner: str, l
         records.append(rec)
     return records
 
+
+POLISH_KEYS = ("first_valid_cost", "polished_blocks")
+"""Keys of a record from ``solve(..., polish_blocks=...)``: the planner's objective of the
+first valid trajectory (NaN -> null: none; ``cost`` is that of the returned one) and the
+blocks optimized after it; a timed run adds ``first_valid_duration_s``, the motion time of
+that first valid trajectory (``duration_s`` is the returned one's)."""
 
 GOAL_KEYS = ("goal_index", "position_error", "orientation_error")
 """Keys of a record whose goal is a goal set (``goal_index``) or a pose (all three): which
@@ -351,15 +363,17 @@ def timing_summary(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]
     Over the records of a timed run (those with ``timing_status``): ``timed`` counts them,
     ``timing_ok`` those timed with status ``ok``; the medians are over the successful ones
     with status ``ok`` (the trajectories ``trajectories.npz`` holds): the motion time
-    ``duration_s`` and the peak jerk ratio (largest of ``peak_jerk_ratio`` over the joints;
-    0 where the jerk is unbounded).
+    ``duration_s``, the motion time of the first valid trajectory before polishing
+    (``first_valid_duration_s``), the blocks polished, and the peak jerk ratio (largest
+    of ``peak_jerk_ratio`` over the joints; 0 where the jerk is unbounded).
 
     Args:
       records: ``results.jsonl`` records.
 
     Returns:
       Rows with ``planner``, ``scene``, ``n``, ``timed``, ``timing_ok``, ``executable``,
-      ``median_motion_time_s``, ``median_peak_jerk_ratio``; empty when no record is timed.
+      ``median_motion_time_s``, ``median_first_valid_motion_time_s``,
+      ``median_polished_blocks``, ``median_peak_jerk_ratio``; empty when no record is timed.
     """
     if not any("timing_status" in r for r in records):
         return []
@@ -374,6 +388,9 @@ def timing_summary(records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]
             "timing_ok": sum(r["timing_status"] == "ok" for r in timed),
             "executable": len(good),
             "median_motion_time_s": _median([r.get("duration_s") for r in good]),
+            "median_first_valid_motion_time_s": _median(
+                [r.get("first_valid_duration_s") for r in good]),
+            "median_polished_blocks": _median([r.get("polished_blocks") for r in good]),
             "median_peak_jerk_ratio": _median(jerk),
         })
     return rows
@@ -429,6 +446,8 @@ TIMING_COLUMNS = (
     ("timing_ok", "timing ok", "{}"),
     ("executable", "success and timing ok", "{}"),
     ("median_motion_time_s", "median motion time (s)", "{:.3f}"),
+    ("median_first_valid_motion_time_s", "median motion time at first valid (s)", "{:.3f}"),
+    ("median_polished_blocks", "median blocks polished", "{:.0f}"),
     ("median_peak_jerk_ratio", "median peak jerk / limit", "{:.3f}"),
 )
 """Columns of the motion-time table of ``summary.md`` (``timing_summary`` rows)."""

@@ -25,7 +25,7 @@ from chomp_jax.planners import PLANNERS
 from chomp_jax.problems.builtin import FACTORIES
 from chomp_jax.solver import solve
 
-TOP_LEVEL_SOLVE_OPTIONS = ("num_waypoints", "num_seeds", "backend")
+TOP_LEVEL_SOLVE_OPTIONS = ("num_waypoints", "num_seeds", "backend", "polish_blocks")
 """Keyword options of ``solve`` that are top-level config keys, not ``solve_options``."""
 
 
@@ -48,7 +48,7 @@ def solve_option_defaults() -> dict[str, Any]:
     """Return the configurable keyword options of ``chomp_jax.solve`` and their defaults.
 
     Keyword options with a YAML-able default, except the ones that are top-level keys
-    (``num_waypoints``, ``num_seeds``, ``backend``) and ``cost_fn`` (a function).
+    (``TOP_LEVEL_SOLVE_OPTIONS``) and ``cost_fn`` (a function).
     """
     out = {}
     for name, p in inspect.signature(solve).parameters.items():

@@ -20,6 +20,7 @@ from chomp_jax.collision import BACKENDS, DEFAULT_BACKEND
 from chomp_jax.planners import PLANNERS
 from chomp_jax.planners.grid import grid_combinations
 from chomp_jax.problems.builtin import FACTORIES
+from chomp_jax.solver.solve import POLISH_BLOCKS
 
 PROBLEM_KINDS: tuple[str, ...] = (*FACTORIES, "mbm")
 """Values of ``problems.kind``: the built-in problem factories, then MotionBenchMaker scenes."""
@@ -292,6 +293,15 @@ class Config:
                                 minimum=3)
     num_seeds: int = _field(4, "Initial trajectories per problem; the best valid one wins.",
                             minimum=1)
+    polish_blocks: int = _field(
+        POLISH_BLOCKS,
+        "Blocks (of `solve_options.check_every` iterations) that `solve` keeps optimizing "
+        "after its first valid trajectory, within the planner's `num_iterations`; the valid "
+        "trajectory of lowest objective seen is returned (never an invalid one). 0: the "
+        "first valid trajectory ends the solve. `results.jsonl` records `first_valid_cost`, "
+        "`polished_blocks` and, when timed, `first_valid_duration_s`.",
+        minimum=0,
+    )
     batch_size: int = _field(
         1,
         "Problems per compiled (vmapped) call, rounded up to a multiple of the JAX device "
