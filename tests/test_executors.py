@@ -1,8 +1,17 @@
 """Sweeps on local processes and a local Ray cluster equal the in-process sweep, also when a
-worker is killed mid-sweep (its tasks run again)."""
+worker is killed mid-sweep (its tasks run again); a killed driver resumes; TPE rounds.
 
+The in-process reference runs as a ``chomp-jax sweep`` process that fills a persistent
+compilation cache; every later process (workers, actors, drivers) loads its executables
+from there instead of compiling again.
+"""
+
+import json
 import os
 import signal
+import subprocess
+import sys
+import time
 
 import pytest
 from test_sweep import CONFIG, FAST, csv_rows, same_results
@@ -12,23 +21,48 @@ from chomp_jax.app.config import load_config
 from chomp_jax.app.report import read_jsonl
 from chomp_jax.runtime import executors
 
-# Four combinations, one item per task: several tasks in flight on each worker.
+# Four combinations, one item per task: several tasks in flight on each worker. The loop
+# engine (one compiled solve: the least to trace and compile in every process); the engines
+# themselves are tested in test_queue.py and test_cli.py.
 GRID = [*FAST, "sweep.grid.step_size=[0.1, 0.3]", "sweep.grid.obstacle_weight=[1.0, 100.0]",
-        "sweep.task_size=1", "sweep.chunk_size=1", "sweep.workers=2"]
+        "sweep.task_size=1", "sweep.chunk_size=1", "sweep.workers=2", "sweep.engine=loop"]
+
+
+# A driver that writes slowly (one second after each streamed task), to be killed mid-sweep.
+SLOW_CLI = (
+    "import sys, time\n"
+    "from chomp_jax.app import report\n"
+    "write = report.JsonlAppender.write\n"
+    "def slow(self, recs):\n"
+    "    write(self, recs)\n"
+    "    time.sleep(1.0)\n"
+    "report.JsonlAppender.write = slow\n"
+    "from chomp_jax.app.cli import main\n"
+    "sys.exit(main(sys.argv[1:]))\n"
+)
+
+
+def _sets(overrides):
+    return [a for o in overrides for a in ("--set", o)]
 
 
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
-    # The workers share one persistent compilation cache (a fresh worker after a kill
-    # loads what the others compiled); the test process itself keeps the suite's "off".
+    # One persistent compilation cache for every process of this file (the test process
+    # itself keeps the suite's "off": JAX decides at a process's first compile).
     return str(tmp_path_factory.mktemp("xla_cache"))
 
 
+def _env(cache_dir):
+    return {**os.environ, "CHOMP_JAX_CACHE_DIR": cache_dir}
+
+
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    out = tmp_path_factory.mktemp("inprocess")
-    cfg = load_config(CONFIG, [*GRID, f"out={out}"])
-    assert sweep_mod.sweep_command(cfg, ["test"]) == 0
+def reference(tmp_path_factory, cache_dir):
+    out = tmp_path_factory.mktemp("inprocess") / "sweep"
+    subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", "sweep", CONFIG, "--out",
+                    str(out), *_sets(GRID)], check=True, env=_env(cache_dir),
+                   capture_output=True)
     return csv_rows(out / "sweep.csv")
 
 
@@ -97,3 +131,44 @@ def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference, c
     assert sweep_mod.sweep_command(cfg, ["test"]) == 0
     assert not ray.is_initialized()
     _check(out, reference, made)
+
+
+def test_killed_driver_resumes(tmp_path, reference, cache_dir):
+    out = tmp_path / "killed"
+    args = ["sweep", CONFIG, "--out", str(out), *_sets(GRID)]
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_CLI, *args], env=_env(cache_dir),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    items = out / "sweep_items.jsonl"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if items.exists() and items.read_text().count("\n") >= 1:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)  # no handler runs: only the streamed lines remain
+    proc.wait()
+    written = read_jsonl(items)
+    assert 1 <= len(written) < 4 and not (out / "sweep.csv").exists()
+    subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", *args, "--resume"],
+                   check=True, env=_env(cache_dir), capture_output=True)
+    resumed = read_jsonl(items)
+    assert len(resumed) == 4
+    assert resumed[0]["time_s"] == written[0]["time_s"]  # kept, not solved again
+    same_results(csv_rows(out / "sweep.csv"), reference)
+
+
+def test_tpe_rounds_share_one_compile(tmp_path, cache_dir):
+    pytest.importorskip("optuna", reason="optuna cannot be imported (pip install "
+                                         "'chomp_jax[search]')")
+    out = tmp_path / "tpe"
+    subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", "sweep", CONFIG, "--out",
+                    str(out), *_sets([*FAST, "sweep.grid=null", "sweep.search=tpe",
+                                      "sweep.space.step_size=[0.05, 0.5]", "sweep.trials=3",
+                                      "sweep.batch=2", "sweep.chunk_size=1",
+                                      "sweep.engine=loop"])],
+                   check=True, env=_env(cache_dir), capture_output=True)
+    rows = csv_rows(out / "sweep.csv")
+    assert len(rows) == 3 and all(0.05 <= float(r["step_size"]) <= 0.5 for r in rows)
+    assert len({r["step_size"] for r in rows}) == 3
+    meta = json.loads((out / "metadata.json").read_text())
+    # Two rounds (2 + 1 combinations, a task each) on one engine, built once.
+    assert meta["compiles"] == 1 and meta["tasks"] == 2

@@ -12,7 +12,8 @@ from chomp_jax import runtime
 from chomp_jax.problems.builtin import seed_point2d
 from chomp_jax.runtime.queue import solve_items
 
-OPTIONS = dict(num_waypoints=16, num_seeds=2, check_points=256, seeding="local")
+OPTIONS = dict(num_waypoints=16, num_seeds=2, check_points=256, seeding="local",
+               restarts=False, curve="linear")  # smaller programs: faster compiles
 # Step sizes whose solves stop after very different block counts: lanes stop at different
 # times and are refilled while the others run.
 PLANNERS = [cj.Chomp(clearance=0.2, num_iterations=60, step_size=s, obstacle_weight=w)

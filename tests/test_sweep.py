@@ -1,6 +1,10 @@
-"""``chomp-jax sweep``: static combinations compile once, resume, searches (2-D point)."""
+"""``chomp-jax sweep``: static combinations compile once, ranks, searches (2-D point).
+
+Resuming, TPE rounds and the executors: ``tests/test_executors.py``.
+"""
 
 import csv
+import json
 import math
 import os
 
@@ -17,7 +21,8 @@ from chomp_jax.runtime.queue import Engine
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 CONFIG = os.path.join(ROOT, "configs", "seed_point2d.yaml")
 FAST = ["planners.chomp.num_iterations=20", "num_seeds=2", "num_waypoints=16",
-        "solve_options.check_points=256", "solve_options.seeding=local", "x64=true"]
+        "solve_options.check_points=256", "solve_options.seeding=local",
+        "solve_options.restarts=false", "solve_options.curve=linear", "x64=true"]
 # Two static values (num_iterations) x two traced ones, one item per task.
 STATIC = [*FAST, "sweep.grid.num_iterations=[10, 20]", "sweep.grid.step_size=[0.1, 0.3]",
           "sweep.task_size=1", "sweep.chunk_size=2"]
@@ -55,13 +60,6 @@ class CountingEngine(Engine):
         return super().run(problems, planners, items, keys, on_done)
 
 
-@pytest.fixture
-def counting(monkeypatch):
-    CountingEngine.made = []
-    monkeypatch.setattr(sweep_mod, "Engine", CountingEngine)
-    return CountingEngine.made
-
-
 @pytest.fixture(scope="module")
 def static_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("static")
@@ -90,6 +88,8 @@ def test_static_combinations_compile_once(static_sweep):
     assert [e.compiles for e in made] == [1, 1]
     assert [len(e.runs) for e in made] == [2, 2]
     assert sorted(e.opts["num_waypoints"] for e in made) == [16, 16]
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["compiles"] == 2 and meta["tasks"] == 4
     rows = csv_rows(out / "sweep.csv")
     assert [(r["num_iterations"], r["step_size"]) for r in rows] == [
         ("10", "0.1"), ("10", "0.3"), ("20", "0.1"), ("20", "0.3")]
@@ -107,39 +107,6 @@ def test_static_combinations_compile_once(static_sweep):
     assert (out / "sweep_pareto.png").stat().st_size > 0
     per_combo = read_jsonl(out / "sweep.jsonl")
     assert [set(c["scenes"]) for c in per_combo] == [{"seed_point2d"}] * 4
-
-
-class Killed(BaseException):
-    """Stands for a killed driver: nothing after the streamed lines is written."""
-
-
-def test_resumed_sweep_equals_uninterrupted(static_sweep, tmp_path, monkeypatch):
-    full, _ = static_sweep
-    out = tmp_path / "resumed"
-    cfg = load_config(CONFIG, [*STATIC, f"out={out}"])
-    original = sweep_mod.executors.InProcessExecutor.run
-
-    def run_then_die(self, tasks, on_result):
-        def once(task_id, result):
-            on_result(task_id, result)
-            raise Killed
-        original(self, tasks, once)
-
-    monkeypatch.setattr(sweep_mod.executors.InProcessExecutor, "run", run_then_die)
-    with pytest.raises(Killed):
-        sweep_mod.sweep_command(cfg, ["test"])
-    written = read_jsonl(out / "sweep_items.jsonl")
-    assert len(written) == 1 and not (out / "sweep.csv").exists()
-    monkeypatch.setattr(sweep_mod.executors.InProcessExecutor, "run", original)
-    assert sweep_mod.sweep_command(cfg, ["test"], mode="resume") == 0
-    items = read_jsonl(out / "sweep_items.jsonl")
-    assert len(items) == 4
-    assert items[0]["time_s"] == written[0]["time_s"]  # kept, not solved again
-    same_results(csv_rows(out / "sweep.csv"), csv_rows(full / "sweep.csv"))
-    # Another config's folder is refused.
-    other = load_config(CONFIG, [*STATIC, f"out={out}", "seed=3"])
-    with pytest.raises(Exception, match="another config"):
-        sweep_mod.sweep_command(other, ["test"], mode="resume")
 
 
 def test_interrupt_writes_metadata(tmp_path, monkeypatch):
@@ -173,17 +140,3 @@ def test_random_combinations_and_objective():
     assert search.objective(0.8, 0.1, n) < search.objective(0.8, 0.2, n)
     assert search.objective(0.8, None, n) > search.objective(0.8, 1e9, n)
     assert math.isclose(search.objective(1.0, 0.0, n), 0.0)
-
-
-def test_tpe_search_rounds_share_one_compile(tmp_path, counting):
-    pytest.importorskip("optuna", reason="optuna is not installed (chomp_jax[search])")
-    out = tmp_path / "tpe"
-    cfg = load_config(CONFIG, [*FAST, f"out={out}", "sweep.grid=null", "sweep.search=tpe",
-                               "sweep.space.step_size=[0.05, 0.5]", "sweep.trials=3",
-                               "sweep.batch=2"])
-    assert sweep_mod.sweep_command(cfg, ["test"]) == 0
-    rows = csv_rows(out / "sweep.csv")
-    assert len(rows) == 3 and all(0.05 <= float(r["step_size"]) <= 0.5 for r in rows)
-    assert len({r["step_size"] for r in rows}) == 3
-    # Two rounds (2 + 1 combinations) on one engine, compiled once.
-    assert len(counting) == 1 and counting[0].compiles == 1 and counting[0].runs == [2, 1]

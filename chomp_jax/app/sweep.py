@@ -157,6 +157,7 @@ class SweepWorker:
                 self.engines[key] = Engine(_options(cfg, static, self.spec),
                                            engine=cfg.sweep.engine, width=payload["width"])
             engine = self.engines[key]
+            compiles = engine.compiles
             combos = payload["combos"]
             planners = [build_planner(_planner(cfg, params)) for _, params in combos]
             items = np.asarray(payload["items"], dtype=np.int64).reshape(-1, 2)
@@ -186,6 +187,7 @@ class SweepWorker:
                 rec["timing_status"] = timing_status_name(int(np.asarray(timed.status)[i]))
             records.append(rec)
         return {"records": records, "compile_time_s": out.compile_time_s,
+                "compiles": engine.compiles - compiles,
                 "wall_time_s": wall, "solve_time_s": out.wall_time_s, "calls": out.calls,
                 "engine": out.engine, "width": out.width, "pid": os.getpid()}
 
@@ -341,7 +343,8 @@ def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
         fh.write(dump_config(cfg))
     report.write_jsonl(items_path, list(kept.values()))
     records: dict[tuple[str, str], dict[str, Any]] = dict(kept)
-    stats_run = {"compile_time_s": 0.0, "solve_wall_s": 0.0, "tasks": 0, "items": 0,
+    stats_run = {"compile_time_s": 0.0, "compiles": 0, "solve_wall_s": 0.0, "tasks": 0,
+                 "items": 0,
                  "workers": set(), "engine": sw.engine, "width": None}
     interrupted: RunInterrupted | None = None
     all_combos: list[dict[str, Any]] = list(combos)
@@ -352,6 +355,7 @@ def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
         for r in recs:
             records[(combo_key(r["params"]), r["problem"])] = r
         stats_run["compile_time_s"] += result["compile_time_s"]
+        stats_run["compiles"] += result["compiles"]
         stats_run["tasks"] += 1
         stats_run["items"] += len(recs)
         stats_run["workers"].add(result["pid"])
@@ -518,6 +522,7 @@ def _metadata(cfg: Config, argv: Sequence[str], digest: str, t_start: float,
                "items_recorded": n_items, "items_expected": n_combos * n_problems,
                "items_solved_this_session": stats_run["items"],
                "solve_wall_time_s": stats_run["solve_wall_s"],
+               "compiles": stats_run["compiles"],
                "tasks": stats_run["tasks"], "engine": stats_run["engine"],
                "lanes": stats_run["width"], "executor": cfg.sweep.executor,
                "workers": cfg.sweep.workers, "worker_pids": sorted(stats_run["workers"]),

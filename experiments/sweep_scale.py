@@ -1,0 +1,171 @@
+"""A real hyperparameter sweep on MotionBenchMaker Panda problems, and its throughput.
+
+Runs ``chomp-jax sweep configs/sweep_mbm_panda.yaml`` (CHOMP, step size x obstacle weight x
+clearance) on the problems of the chosen scenes (default box, bookshelf_small, table_pick:
+300 problems, 299 feasible) and prints the best 10 combinations. Then the same sweep, or
+the first ``--throughput-limit`` problems per scene of it, on every mode, each a
+``chomp-jax sweep`` process of its own:
+
+- ``queue``: in-process, vmapped lanes refilled as items stop (the default engine);
+- ``vmap``: in-process, one vmapped solve per chunk of items (no refilling);
+- ``loop``: in-process, a Python loop over one compiled solve;
+- ``local``: ``--executor local --workers N`` (queue engine in each process);
+- ``ray``: ``--executor ray --workers N`` on a local Ray cluster (queue engine).
+
+Throughput is problem·combinations per second of the solving session's wall time (worker
+start, problem loading and compiles included: what a user waits for), and, for the
+in-process modes, after compilation too. Every mode's folder is a resumable sweep folder:
+run the script again with the same arguments and it continues each mode where it stopped
+(``--resume``; a finished mode is only read back). The persistent compilation cache is on
+(``$CHOMP_JAX_CACHE_DIR``), as for any ``chomp-jax`` command.
+
+  python experiments/sweep_scale.py --out runs/sweep_scale                  # full
+  python experiments/sweep_scale.py --limit 20 --grid-size 4,2,2 \\
+      --throughput-limit 5 --out runs/sweep_scale_small                     # reduced
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+CONFIG = os.path.join(ROOT, "configs", "sweep_mbm_panda.yaml")
+GRID = {"step_size": [0.1, 0.2, 0.3, 0.5],
+        "obstacle_weight": [100.0, 300.0, 1000.0, 3000.0],
+        "clearance": [0.05, 0.1]}
+MODES = ("queue", "vmap", "loop", "local", "ray")
+
+
+def problem_folder(out: str, robot: str, scenes: list[str]) -> str:
+    """A folder of links to the chosen scene folders and the robot files (in shared data)."""
+    from chomp_jax.data import data_root
+
+    src = os.path.join(data_root(), "motionbenchmaker", robot)
+    dst = os.path.join(out, "problems")
+    os.makedirs(dst, exist_ok=True)
+    names = scenes + [n for n in os.listdir(src) if os.path.isfile(os.path.join(src, n))]
+    for name in names:
+        link = os.path.join(dst, name)
+        if not os.path.lexists(link):
+            os.symlink(os.path.join(src, name), link)
+    return dst
+
+
+def sweep(mode: str, folder: str, common: list[str], workers: int, log) -> dict:
+    """Run (or resume) one mode's sweep; return its metadata."""
+    args = ["chomp-jax", "sweep", CONFIG, "--out", folder, *common]
+    if mode in ("queue", "vmap", "loop"):
+        args += ["--set", f"sweep.engine={mode}"]
+    else:
+        args += ["--executor", mode, "--workers", str(workers)]
+    meta_path = os.path.join(folder, "metadata.json")
+    if os.path.isfile(meta_path):
+        with open(meta_path) as fh:
+            meta = json.load(fh)
+        if meta.get("status") == "complete":
+            return meta
+    if os.path.isdir(folder) and os.listdir(folder):
+        args.append("--resume")
+    t0 = time.perf_counter()
+    print(f"[{time.strftime('%H:%M:%S')}] {mode}: {' '.join(args)}", file=log, flush=True)
+    subprocess.run(args, check=True, stdout=log, stderr=subprocess.STDOUT)
+    print(f"[{time.strftime('%H:%M:%S')}] {mode}: {time.perf_counter() - t0:.0f} s",
+          file=log, flush=True)
+    with open(meta_path) as fh:
+        return json.load(fh)
+
+
+def load() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="runs/sweep_scale")
+    ap.add_argument("--robot", default="panda")
+    ap.add_argument("--scenes", default="box,bookshelf_small,table_pick")
+    ap.add_argument("--limit", type=int, default=None, help="problems per scene (all)")
+    ap.add_argument("--grid-size", default="4,4,2",
+                    help="values of step_size, obstacle_weight, clearance taken (first n)")
+    ap.add_argument("--throughput-limit", type=int, default=None,
+                    help="problems per scene of the throughput runs (default: --limit)")
+    ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--chunk-size", type=int, default=16, help="lanes (sweep.chunk_size)")
+    args = ap.parse_args()
+
+    os.makedirs(args.out, exist_ok=True)
+    folder = problem_folder(os.path.abspath(args.out), args.robot, args.scenes.split(","))
+    sizes = [int(x) for x in args.grid_size.split(",")]
+    grid = {k: v[:n] for (k, v), n in zip(GRID.items(), sizes, strict=True)}
+    common = ["--set", f"problems.path={folder}", "--set", f"sweep.chunk_size={args.chunk_size}"]
+    for k, v in grid.items():
+        common += ["--set", f"sweep.grid.{k}={v}"]
+    limit = "null" if args.limit is None else str(args.limit)
+    tlimit = args.throughput_limit if args.throughput_limit is not None else args.limit
+    log_path = os.path.join(args.out, "sweep_scale.log")
+    with open(log_path, "a") as log:
+        print(f"load before: {load()}", file=log, flush=True)
+        main_dir = os.path.join(args.out, "main")
+        meta = sweep("queue", main_dir, [*common, "--set", f"problems.limit={limit}"],
+                     args.workers, log)
+        results = {}
+        for mode in args.modes.split(","):
+            if mode == "queue" and tlimit == args.limit:
+                results[mode] = meta
+                continue
+            results[mode] = sweep(mode, os.path.join(args.out, mode),
+                                  [*common, "--set", "problems.limit="
+                                   + ("null" if tlimit is None else str(tlimit))],
+                                  args.workers, log)
+        print(f"load after: {load()}", file=log, flush=True)
+
+    with open(os.path.join(main_dir, "sweep.csv")) as fh:
+        rows = sorted(csv.DictReader(fh), key=lambda r: int(r["rank"]))
+    n = meta["num_problems"]
+    print(f"## Best 10 of {meta['num_combinations']} combinations on {n} problems "
+          f"({args.scenes}), CHOMP, {meta['engine']} engine\n")
+    print("| rank | step_size | obstacle_weight | clearance | success | median time (s) | "
+          "p95 time (s) | median length (rad) | median motion (s) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+
+    def f(x: str, fmt: str = "{:.3g}") -> str:
+        return "-" if x == "" else fmt.format(float(x))
+
+    for r in rows[:10]:
+        print(f"| {r['rank']} | {f(r['step_size'])} | {f(r['obstacle_weight'])} | "
+              f"{f(r['clearance'])} | {f(r['success_rate'], '{:.1%}')} | "
+              f"{f(r['median_time_s'])} | {f(r['p95_time_s'])} | "
+              f"{f(r['median_path_length'])} | {f(r['median_duration_s'])} |")
+    print(f"\n## Throughput ({tlimit if tlimit is not None else 'all'} problems per scene x "
+          f"{meta['num_combinations']} combinations, {args.workers} workers)\n")
+    print("| mode | items | session wall (s) | compile (s, summed) | items/s (wall) | "
+          "items/s (after compile) | vs loop (wall) |")
+    print("|---|---|---|---|---|---|---|")
+    base = results.get("loop")
+    base_rate = (base["items_solved_this_session"] / base["solve_wall_time_s"]
+                 if base and base["items_solved_this_session"] else None)
+    for mode, m in results.items():
+        items = m["items_solved_this_session"]
+        wall = m["solve_wall_time_s"]
+        rate = items / wall if items else None
+        after = None
+        if mode in ("queue", "vmap", "loop") and items and wall > m["compile_time_s"]:
+            after = items / (wall - m["compile_time_s"])
+        ratio = f"{rate / base_rate:.2f}x" if rate and base_rate else "-"
+        print(f"| {mode} | {items} | {wall:.1f} | {m['compile_time_s']:.1f} | "
+              f"{'-' if rate is None else f'{rate:.3g}'} | "
+              f"{'-' if after is None else f'{after:.3g}'} | {ratio} |")
+    print(f"\nLoad (1/5/15 min) now: {load()}; log: {log_path}. Items of a resumed mode "
+          "count only the last session's.")
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
