@@ -287,6 +287,7 @@ def plot_sweep_pareto(labels: Sequence[str], stats: Sequence[Mapping[str, Any]],
                             xytext=(4, 4), fontsize=7, color="tab:red")
         if t.min() > 0 and t.max() > 10 * t.min():
             ax.set_xscale("log")
+        ax.set_ylim(max(0.0, 100 * r.min() - 5), 101)
     else:
         ax.text(0.5, 0.5, "no combination solved a problem", ha="center", va="center",
                 transform=ax.transAxes)
