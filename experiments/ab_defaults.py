@@ -4,7 +4,11 @@ Each variant is a name and a JSON object of overrides: ``"module.CONSTANT": valu
 patch a module-level constant of the library while that variant's solve is traced (so the
 compiled function keeps it), ``"solve.<option>": value`` entries are keyword options of
 ``solve``, ``"chomp.<field>": value`` fields of ``Chomp`` and ``"rrt.<option>": value``
-keyword options of the global stage's ``rrt_connect``. Every variant solves every
+keyword options of the global stage's ``rrt_connect``, ``"robot.<field>": value`` fields of
+the loaded ``Robot`` (e.g. ``{"robot.self_blocks": []}``: the self-collision cost in the
+dense Gram form) and ``"reference.world_distance": true`` the world distance with the
+minimum over obstacles differentiated by plain autodiff (the layout before
+``geometry.world_distance`` differentiated only the nearest obstacle). Every variant solves every
 problem with CHOMP's defaults otherwise (T = 32, 16 seeds, as the mbm configs), the calls
 interleaved problem by problem so that machine load weighs on all alike, and every success
 is confirmed by MuJoCo C (``check_trajectory_mujoco`` on the spline through the waypoints,
@@ -27,11 +31,13 @@ import time
 from functools import partial
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax import Chomp, runtime, solve
 from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
 from chomp_jax.data import mbm_root
+from chomp_jax.geometry.distance import FAR, obstacle_distances
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
 from chomp_jax.solver.status import Status
@@ -48,8 +54,12 @@ def patched(overrides: dict):
         mod = importlib.import_module("chomp_jax.solver.solve")
         saved.append((mod, "rrt_connect", mod.rrt_connect))
         mod.rrt_connect = partial(mod.rrt_connect, **rrt)
+    if overrides.get("reference.world_distance"):
+        mod = importlib.import_module("chomp_jax.collision.spheres")
+        saved.append((mod, "world_distance", mod.world_distance))
+        mod.world_distance = world_distance_min_autodiff
     for name, value in overrides.items():
-        if name.startswith(("solve.", "chomp.", "rrt.")):
+        if name.startswith(("solve.", "chomp.", "rrt.", "robot.", "reference.")):
             continue
         mod_name, attr = name.rsplit(".", 1)
         mod = importlib.import_module(mod_name)
@@ -60,6 +70,19 @@ def patched(overrides: dict):
     finally:
         for mod, attr, value in reversed(saved):
             setattr(mod, attr, value)
+
+
+def world_distance_min_autodiff(world, centers, radii):
+    """``geometry.world_distance`` with autodiff through every sphere-obstacle pair."""
+    d = obstacle_distances(world, centers, radii)
+    return jnp.min(d, axis=-1) if d.shape[-1] else jnp.full(d.shape[:-1], FAR, d.dtype)
+
+
+def robot_variant(robot, overrides: dict):
+    """The robot with the variant's ``robot.<field>`` overrides (lists become tuples)."""
+    fields = {k[6:]: tuple(v) if isinstance(v, list) else v
+              for k, v in overrides.items() if k.startswith("robot.")}
+    return dataclasses.replace(robot, **fields) if fields else robot
 
 
 def main() -> None:
@@ -97,6 +120,7 @@ def main() -> None:
         )
         for name, ov in variants
     }
+    robots = {name: robot_variant(robot, ov) for name, ov in variants}
     compile_s = {}
     for scene in args.scenes:
         probs = load_scene_folder(
@@ -108,14 +132,18 @@ def main() -> None:
             if name not in compile_s:
                 with patched(ov):
                     t0 = time.perf_counter()
-                    jax.block_until_ready(fns[name](ps.take(0), planners[name], keys[0]))
+                    prob0 = dataclasses.replace(ps.take(0), robot=robots[name])
+                    jax.block_until_ready(fns[name](prob0, planners[name], keys[0]))
                     compile_s[name] = time.perf_counter() - t0
         for i, pname in enumerate(ps.names):
             prob = ps.take(i)
-            for name, _ in variants:
-                t0 = time.perf_counter()
-                res = jax.block_until_ready(fns[name](prob, planners[name], keys[i]))
-                dt = time.perf_counter() - t0
+            for name, ov in variants:
+                # Patched around every call: a scene with other obstacle counts traces again.
+                with patched(ov):
+                    t0 = time.perf_counter()
+                    res = jax.block_until_ready(fns[name](
+                        dataclasses.replace(prob, robot=robots[name]), planners[name], keys[i]))
+                    dt = time.perf_counter() - t0
                 ok = bool(res.success)
                 traj = np.asarray(res.trajectory, np.float64)
                 confirmed = ok and bool(

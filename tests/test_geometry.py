@@ -422,6 +422,51 @@ def test_world_gradient_matches_finite_differences():
     np.testing.assert_allclose(grad, fd, atol=1e-6)
 
 
+def test_world_distance_derivatives_are_the_nearest_obstacles():
+    # world_distance differentiates only each sphere's nearest obstacle (custom JVP): its
+    # first and second derivatives, in the centres, radii and obstacle parameters, must
+    # equal those of min over all obstacles by plain autodiff (no ties at random points),
+    # and the gradient must match central differences of the minimum (NumPy references).
+    rng = np.random.default_rng(17)
+    base = mixed_world(rng)
+    world = pad_world(base, WorldCounts(3, 3, 2, 3, 2))  # padding included
+    centers = jnp.asarray(rng.normal(size=(2, 6, 3)) * 0.6)
+    radii = jnp.asarray(rng.uniform(0.0, 0.1, 6))
+    w = jnp.asarray(rng.normal(size=(2, 6)))
+
+    def fast(c, r, wd):
+        return jnp.sum(w[: c.shape[0], : c.shape[1]] * jnp.sin(3.0 * world_distance(wd, c, r)))
+
+    def plain(c, r, wd):
+        d = jnp.min(obstacle_distances(wd, c, r), axis=-1)
+        return jnp.sum(w[: c.shape[0], : c.shape[1]] * jnp.sin(3.0 * d))
+
+    g_fast = jax.jit(jax.grad(fast, argnums=(0, 1, 2), allow_int=True))(centers, radii, world)
+    g_plain = jax.jit(jax.grad(plain, argnums=(0, 1, 2), allow_int=True))(centers, radii, world)
+    for a, b in zip(jax.tree_util.tree_leaves(g_fast), jax.tree_util.tree_leaves(g_plain),
+                    strict=True):
+        if jnp.issubdtype(a.dtype, jnp.floating):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-12)
+    assert np.abs(np.asarray(g_fast[0])).max() > 0.1
+    h_fast = jax.jit(jax.hessian(fast))(centers[:1, :3], radii[:3], world)
+    h_plain = jax.jit(jax.hessian(plain))(centers[:1, :3], radii[:3], world)
+    np.testing.assert_allclose(np.asarray(h_fast), np.asarray(h_plain), atol=1e-10)
+    # Central differences of the NumPy reference minimum.
+    c0 = np.asarray(centers[0])
+
+    def ref(c):
+        return sum(np.sin(3.0 * ref_world(base, c[s], float(radii[s])).min()) * float(w[0, s])
+                   for s in range(6))
+
+    fd = np.zeros_like(c0)
+    for s in range(6):
+        for i in range(3):
+            e = np.zeros_like(c0)
+            e[s, i] = 1e-6
+            fd[s, i] = (ref(c0 + e) - ref(c0 - e)) / 2e-6
+    np.testing.assert_allclose(np.asarray(g_fast[0][0]), fd, atol=1e-6)
+
+
 def test_padding_is_far_and_finite_even_with_nan_parameters():
     rng = np.random.default_rng(8)
     world = mixed_world(rng)

@@ -9,6 +9,11 @@ leading axes and reverse-mode autodiff stays elementwise too.
 Padded (masked) obstacles have their parameters replaced by a harmless unit shape before
 any formula runs (so NaN or degenerate padding cannot leak NaN into values or gradients)
 and report ``FAR``.
+
+``world_distance`` (the nearest obstacle of each sphere) is the minimum over every
+sphere-obstacle pair, and its derivatives (of any order, in the centres, radii or obstacle
+parameters) are those of each sphere's nearest obstacle alone: the reverse pass costs one
+primitive per sphere instead of one per sphere and obstacle.
 """
 
 from __future__ import annotations
@@ -131,8 +136,60 @@ def obstacle_distances(world: World, centers: jax.Array, radii: jax.Array) -> ja
     return jnp.concatenate(parts, axis=-1)
 
 
+def _nearest_in_group(world: World, centers: jax.Array, radii: jax.Array,
+                      kind: str, index: jax.Array, dtype) -> jax.Array:
+    """Distance of each sphere to one obstacle of a group, differentiably.
+
+    Args:
+      world: the obstacles.
+      centers: (..., S, 3) sphere centres.
+      radii: (S,) sphere radii.
+      kind: the group (``"spheres"``, ``"boxes"``, ``"cylinders"``, ``"capsules"``,
+        ``"planes"``).
+      index: (..., S) index into the group of each sphere's obstacle (valid entries only).
+      dtype: float dtype of the result.
+
+    Returns:
+      (..., S) ``sdf(center) - radius`` of the indexed obstacles (``FAR`` for padding).
+    """
+    g = getattr(world, kind)
+    mask = g.mask[index]
+
+    def take(x, default):
+        return _sanitize(mask, x.astype(dtype)[index], default)
+
+    if kind == "spheres":
+        sdf = safe_norm(centers - take(g.center, 0.0), axis=-1) - take(g.radius, 1.0)
+    elif kind == "planes":
+        n = jnp.where(mask[..., None], g.normal.astype(dtype)[index],
+                      jnp.asarray([0.0, 0.0, 1.0], dtype))
+        sdf = jnp.sum((centers - take(g.point, 0.0)) * n, axis=-1)
+    else:
+        rot = jnp.where(mask[..., None, None], g.rot.astype(dtype)[index],
+                        jnp.eye(3, dtype=dtype))
+        local = jnp.einsum("...i,...ij->...j", centers - take(g.center, 0.0), rot)
+        if kind == "boxes":
+            sdf = box_sdf_local(local, take(g.half, 1.0))
+        elif kind == "cylinders":
+            sdf = cylinder_sdf_local(local, take(g.radius, 1.0), take(g.half_height, 1.0))
+        else:
+            sdf = capsule_sdf_local(local, take(g.radius, 1.0), take(g.half_length, 1.0))
+    return jnp.where(mask, sdf - radii, jnp.asarray(FAR, dtype))
+
+
+_GROUPS = ("spheres", "boxes", "cylinders", "capsules", "planes")
+"""Obstacle groups in the order ``obstacle_distances`` concatenates them."""
+
+
 def world_distance(world: World, centers: jax.Array, radii: jax.Array) -> jax.Array:
     """Signed distance from each collision sphere to the nearest obstacle.
+
+    The value is the minimum over every sphere-obstacle pair (``obstacle_distances``); the
+    derivatives (a ``jax.custom_jvp``) are those of each sphere's nearest obstacle alone,
+    evaluated again through autodiff, which is what differentiating the minimum gives away
+    from ties (at a tie, the first nearest obstacle's: one valid subgradient). Reverse mode
+    then costs one primitive per sphere, not one per sphere and obstacle, and a call that is
+    not differentiated computes only the minimum.
 
     Args:
       world: the obstacles (one world; ``jax.vmap`` over a stacked batch of worlds).
@@ -144,7 +201,41 @@ def world_distance(world: World, centers: jax.Array, radii: jax.Array) -> jax.Ar
       (or one with only padding).
 
     """
+    centers = jnp.asarray(centers)
+    radii = jnp.asarray(radii)
+    dtype = jnp.result_type(centers, radii, float)
+    return _nearest_distance(world, centers.astype(dtype), radii.astype(dtype))
+
+
+@jax.custom_jvp
+def _nearest_distance(world: World, centers: jax.Array, radii: jax.Array) -> jax.Array:
     d = obstacle_distances(world, centers, radii)
     if d.shape[-1] == 0:
         return jnp.full(d.shape[:-1], FAR, d.dtype)
     return jnp.min(d, axis=-1)
+
+
+@_nearest_distance.defjvp
+def _nearest_distance_jvp(primals, tangents):
+    world, centers, radii = primals
+    d = obstacle_distances(world, centers, radii)
+    if d.shape[-1] == 0:
+        value = jnp.full(d.shape[:-1], FAR, d.dtype)
+        return value, jnp.zeros_like(value)
+    nearest = jnp.argmin(d, axis=-1)
+
+    def selected(w, c, r):
+        out = jnp.zeros(d.shape[:-1], d.dtype)
+        offset = 0
+        for kind in _GROUPS:
+            n = getattr(w, kind).mask.shape[0]
+            if n == 0:
+                continue
+            here = (nearest >= offset) & (nearest < offset + n)
+            index = jnp.clip(nearest - offset, 0, n - 1)
+            out = jnp.where(here, _nearest_in_group(w, c, r, kind, index, d.dtype), out)
+            offset += n
+        return out
+
+    _, tangent = jax.jvp(selected, primals, tangents)
+    return jnp.min(d, axis=-1), tangent
