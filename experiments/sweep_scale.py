@@ -22,6 +22,10 @@ run the script again with the same arguments and it continues each mode where it
   python experiments/sweep_scale.py --out runs/sweep_scale                  # full
   python experiments/sweep_scale.py --limit 20 --grid-size 4,2,2 \\
       --throughput-limit 5 --out runs/sweep_scale_small                     # reduced
+  python experiments/sweep_scale.py --grid-size 4,2,2 --throughput-limit 2 --interleave 2
+
+``--interleave ROUNDS`` times the three in-process engines on the same items in one process,
+alternating (queue, vmap, loop, queue, ...), so that their figures share the machine's load.
 """
 
 from __future__ import annotations
@@ -81,6 +85,61 @@ def sweep(mode: str, folder: str, common: list[str], workers: int, log) -> dict:
         return json.load(fh)
 
 
+def interleaved(folder: str, common: list[str], limit: int | None, rounds: int,
+                width: int) -> None:
+    """The three in-process engines on the same items, in one process, A B C A B C ...
+
+    Each engine is compiled (and warmed) once; every round solves every item once per
+    engine; throughput is items / wall time of the engine's run (no compile).
+    """
+    import jax
+    import numpy as np
+
+    from chomp_jax import runtime
+    from chomp_jax.app.commands import build_problems, solve_kwargs
+    from chomp_jax.app.config import build_planner, load_config
+    from chomp_jax.app.sweep import SweepWorker
+    from chomp_jax.runtime.queue import Engine
+
+    sets = []
+    for i in range(0, len(common), 2):
+        sets.append(common[i + 1])
+    sets.append("problems.limit=" + ("null" if limit is None else str(limit)))
+    cfg = load_config(CONFIG, sets)
+    keys_swept, combos = cfg.sweep.combinations()
+    with jax.enable_x64(cfg.x64):
+        problems = build_problems(cfg)
+        spec = SweepWorker(cfg, problems).spec
+        keys = runtime.problem_keys(cfg.seed, len(problems))
+        pc = cfg.planner(cfg.sweep.planner)
+        planners = [build_planner(type(pc)(pc.name, pc.label, {**pc.params, **c}))
+                    for c in combos]
+        items = np.array([(c, j) for c in range(len(combos)) for j in range(len(problems))])
+        engines = {e: Engine(solve_kwargs(cfg, spec), engine=e, width=width)
+                   for e in ("queue", "vmap", "loop")}
+        walls = {e: [] for e in engines}
+        for r in range(rounds + 1):  # round 0 compiles and warms
+            for name, eng in engines.items():
+                t0 = time.perf_counter()
+                out = eng.run(problems, planners, items, keys)
+                if r:
+                    walls[name].append(time.perf_counter() - t0)
+                    print(f"round {r} {name}: {time.perf_counter() - t0:.1f} s, "
+                          f"{np.mean(out.result.success):.1%} success, load {load()}",
+                          flush=True)
+                else:
+                    print(f"{name}: compile {eng.compile_time_s:.1f} s", flush=True)
+    print(f"\n## In-process engines, interleaved ({len(items)} items, {rounds} round(s), "
+          f"{width} lanes)\n")
+    print("| engine | wall per round (s) | items/s | vs loop |")
+    print("|---|---|---|---|")
+    loop = len(items) / float(np.median(walls["loop"]))
+    for name, w in walls.items():
+        rate = len(items) / float(np.median(w))
+        print(f"| {name} | {' / '.join(f'{x:.1f}' for x in w)} | {rate:.3g} | "
+              f"{rate / loop:.2f}x |")
+
+
 def load() -> str:
     return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
@@ -98,6 +157,9 @@ def main() -> None:
     ap.add_argument("--modes", default=",".join(MODES))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--chunk-size", type=int, default=16, help="lanes (sweep.chunk_size)")
+    ap.add_argument("--interleave", type=int, default=0, metavar="ROUNDS",
+                    help="instead: time the in-process engines interleaved in one process "
+                         "on the throughput problems, ROUNDS rounds")
     args = ap.parse_args()
 
     os.makedirs(args.out, exist_ok=True)
@@ -109,6 +171,11 @@ def main() -> None:
         common += ["--set", f"sweep.grid.{k}={v}"]
     limit = "null" if args.limit is None else str(args.limit)
     tlimit = args.throughput_limit if args.throughput_limit is not None else args.limit
+    if args.interleave:
+        print(f"load before: {load()}")
+        interleaved(folder, common, tlimit, args.interleave, args.chunk_size)
+        print(f"load after: {load()}")
+        return
     log_path = os.path.join(args.out, "sweep_scale.log")
     with open(log_path, "a") as log:
         print(f"load before: {load()}", file=log, flush=True)
