@@ -175,7 +175,8 @@ SWEEP = [
     "solve_options.check_points=256",
     "sweep.grid.step_size=[0.1, 0.3]",
     "sweep.grid.obstacle_weight=[0.5, 2.0]",
-    "sweep.chunk_size=3",  # 4 combinations: a full chunk and a padded one
+    "sweep.chunk_size=3",  # 4 items in 3 lanes: one lane is refilled
+    "sweep.engine=queue",
     # float64: the vmapped sweep then equals single solves bit for bit (in float32 they agree
     # to roundoff, which the float32 cost amplifies to ~1e-3 relative).
     "x64=true",
