@@ -3,7 +3,8 @@
 Planners (each in its own process, ``--planners``):
 
 * ``chomp``, ``stomp``: ``chomp_jax.solve`` with ``Chomp()`` / ``Stomp()`` defaults, T = 32,
-  16 seeds, the default ``seeding="auto"`` and ``curve="spline"``, one problem per call
+  16 seeds, the default ``seeding="auto"``, ``curve="spline"`` and ``polish_blocks`` (its
+  first valid trajectory is judged too: quality before and after polishing), one problem per call
   (``runtime.solve_batched(batch_size=1, warmup=True)``), float32; the problems of one robot
   padded together so one compile serves them all (its time is reported beside the table).
 * ``vamp``: VAMP 0.6.4 RRT-Connect + its default simplification (shortcut + B-spline), the
@@ -91,6 +92,8 @@ LIMITS = {
     "default": {"panda_easy": 20, "panda_hard": 10, "baxter": 2},
 }
 ISSUE_ACC = 15.0  # the issue's protocol: URDF velocity limits and 15 rad/s² on every joint
+FIRST_VALID_KEYS = ("valid", "motion_time_s", "tp_motion_time_s", "path_length", "world_min")
+"""Verdict keys of chomp_jax's first valid trajectory (``first_valid``: before polishing)."""
 LABELS = {
     "chomp": "chomp_jax CHOMP, defaults (T = 32, 16 seeds)",
     "stomp": "chomp_jax STOMP, defaults (T = 32, 16 seeds)",
@@ -129,6 +132,7 @@ def plan_chomp_jax(name: str, sets: dict[str, int | None]) -> dict[str, Any]:
 
     import chomp_jax as cj
     from chomp_jax import runtime
+    from chomp_jax.solver.solve import POLISH_BLOCKS
 
     planner = cj.Chomp() if name == "chomp" else cj.Stomp()
     opts = {"num_waypoints": 32, "num_seeds": 16}
@@ -157,9 +161,15 @@ def plan_chomp_jax(name: str, sets: dict[str, int | None]) -> dict[str, Any]:
                     "extra": {
                         "status": cj.status_name(int(res.status[i])),
                         "global_seeded": bool(res.global_seeded[i]),
+                        "polished_blocks": int(res.polished_blocks[i]),
                     },
                 }
             )
+            if bool(res.success[i]) and int(res.polished_blocks[i]) > 0:
+                # The first valid trajectory, before polishing: judged too.
+                rows[-1]["first_valid_path"] = np.asarray(
+                    res.first_valid_trajectory[i], np.float64
+                ).tolist()
         print(
             f"  {name} {robot_name}: compile {compile_s[robot_name]:.1f} s, "
             f"{int(np.sum(res.success))}/{len(ps)} claimed; load {loadavg()}",
@@ -168,7 +178,8 @@ def plan_chomp_jax(name: str, sets: dict[str, int | None]) -> dict[str, Any]:
     return {
         "version": f"chomp_jax {cj.__version__ if hasattr(cj, '__version__') else ''}, "
         f"jax {jax.__version__}",
-        "settings": f"{planner}, {opts}, seeding auto, curve spline",
+        "settings": f"{planner}, {opts}, seeding auto, curve spline, polish_blocks "
+        f"{POLISH_BLOCKS} (solve's default)",
         "compile_s": compile_s,
         "rows": rows,
     }
@@ -415,6 +426,14 @@ class Judge:
         out["spline_valid"] = bool(ends and spline["valid"])
         if self.limits[robot_name] is not None:
             out["tp_motion_time_s"], out["peak_jerk"] = self.peak_jerk(path)
+        out["polished_blocks"] = row.get("extra", {}).get("polished_blocks", 0)
+        if out["valid"] and "first_valid_path" in row:
+            # chomp_jax's first valid trajectory before polishing, judged the same way.
+            again = {k: v for k, v in row.items() if k != "first_valid_path"}
+            first = self.judge({**again, "path": row["first_valid_path"], "extra": {}}, limit)
+            out["first_valid"] = {k: first.get(k) for k in FIRST_VALID_KEYS}
+        elif out["valid"] and row["curve"] == "spline":
+            out["first_valid"] = {k: out.get(k) for k in FIRST_VALID_KEYS}
         return out
 
 
@@ -458,10 +477,27 @@ def summarize(
             [v.get("tp_motion_time_s") for v in verdicts if v.get("spline_valid")]
         ),
         "compile_s": raw.get("compile_s", {}).get(SETS[ps_name][0]),
+        **first_valid_summary(valid),
         "load_start": raw.get("load_start"),
         "load_end": raw.get("load_end"),
     }
     return row
+
+
+def first_valid_summary(valid: list[dict[str, Any]]) -> dict[str, Any]:
+    """Medians over chomp_jax's valid results of their first valid trajectory (before
+    ``polish_blocks`` of polishing; the returned one where nothing was polished)."""
+    firsts = [v["first_valid"] for v in valid if "first_valid" in v]
+    if not firsts:
+        return {}
+    return {
+        "first_valid_judged_valid": sum(bool(f["valid"]) for f in firsts),
+        "median_first_valid_motion_time_s": _med([f["motion_time_s"] for f in firsts]),
+        "median_first_valid_tp_motion_time_s": _med([f.get("tp_motion_time_s") for f in firsts]),
+        "median_first_valid_path_length": _med([f["path_length"] for f in firsts]),
+        "median_first_valid_min_clearance": _med([f["world_min"] for f in firsts]),
+        "median_polished_blocks": _med([v.get("polished_blocks", 0) for v in valid]),
+    }
 
 
 def _f(x: Any, fmt: str) -> str:
@@ -503,6 +539,32 @@ def tables(rows: list[dict[str, Any]], skipped: dict[str, str]) -> str:
                 f"{_f(r['compile_s'], '.1f')} | {r['load_start'][0] if r['load_start'] else '–'}"
                 f" → {r['load_end'][0] if r['load_end'] else '–'} |"
             )
+        polished = [r for r in sel if "median_first_valid_motion_time_s" in r]
+        if polished:
+            out.append(
+                "\nchomp_jax before and after polishing (`polish_blocks`; the first valid "
+                "trajectory of each valid result, judged the same way):\n"
+            )
+            out.append(
+                "| planner | median blocks polished | first valid: judged valid | median "
+                "motion time, first valid → returned (s) | chomp_jax timing (s) | median path "
+                "length (rad) | median min clearance (mm) |"
+            )
+            out.append("|" + "---|" * 7)
+            for r in polished:
+                c0, c1 = r["median_first_valid_min_clearance"], r["median_min_clearance"]
+                out.append(
+                    f"| {r['label']} | {_f(r['median_polished_blocks'], '.0f')} | "
+                    f"{r['first_valid_judged_valid']}/{r['success']} | "
+                    f"{_f(r['median_first_valid_motion_time_s'], '.2f')} → "
+                    f"{_f(r['median_motion_time_s'], '.2f')} | "
+                    f"{_f(r['median_first_valid_tp_motion_time_s'], '.2f')} → "
+                    f"{_f(r['median_tp_motion_time_s'], '.2f')} | "
+                    f"{_f(r['median_first_valid_path_length'], '.2f')} → "
+                    f"{_f(r['median_path_length'], '.2f')} | "
+                    f"{_f(None if c0 is None else 1e3 * c0, '.1f')} → "
+                    f"{_f(None if c1 is None else 1e3 * c1, '.1f')} |"
+                )
         for key, why in skipped.items():
             if key.endswith(ps_name) or "/" not in key:
                 out.append(f"\n{key.split('/')[0]}: skipped: {why}")

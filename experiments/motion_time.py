@@ -75,9 +75,15 @@ VARIANTS = {
     "obstacle_weight=300": (32, {"obstacle_weight": 300.0}),
     "w=(0,1,1) clearance=0.05": (32, {"derivative_weights": (0.0, 1.0, 1.0),
                                       "clearance": 0.05}),
+    "polish_clearance_scale=1": (32, {"polish_clearance_scale": 1.0}),
+    "polish_clearance_scale=0.25": (32, {"polish_clearance_scale": 0.25}),
     "T=16": (16, {}),
     "T=24": (24, {}),
 }
+
+
+JUDGED = ("valid", "clearance", "motion_s", "issue_s", "length", "t_vel", "bend")
+"""Row keys that depend on the trajectory only."""
 
 
 def loadavg() -> float:
@@ -155,7 +161,20 @@ def main() -> None:
     ap.add_argument("--variants", nargs="*", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--num-seeds", type=int, default=16)
     ap.add_argument("--out", type=Path, default=Path("runs/motion_time.json"))
+    ap.add_argument("--table", type=Path, default=None,
+                    help="only print the table of the rows of an earlier run's .jsonl")
     args = ap.parse_args()
+    if args.table is not None:
+        rows = [json.loads(line) for line in args.table.read_text().splitlines()]
+        done = {}
+        for r in rows:
+            done.setdefault(r["problem"], set()).add((r["variant"], r["k"]))
+        most = max(len(v) for v in done.values())
+        full = {p for p, v in done.items() if len(v) == most}  # problems every variant ran
+        rows = [r for r in rows if r["problem"] in full]
+        print(table(rows, list(dict.fromkeys(r["variant"] for r in rows)),
+                    sorted({r["k"] for r in rows}), len(full)))
+        return
     runtime.enable_persistent_cache()
     ks = sorted(set(args.polish))
     robot, model = load_robot(mbm_root() / "panda")
@@ -188,6 +207,8 @@ def main() -> None:
     print(f"{len(ps)} problems x {len(args.variants)} variants, polish {ks}; load {load0}",
           flush=True)
     rows = []
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    stream = args.out.with_suffix(".jsonl").open("w")  # rows as they come
     t_start = time.perf_counter()
     for i in range(len(ps)):
         problem = ps.take(i)
@@ -195,13 +216,16 @@ def main() -> None:
         for v in args.variants:
             num_t, _ = VARIANTS[v]
             out = steppers[num_t].run(problem, planners[v], keys[i], ks)
+            judged: dict[bytes, dict] = {}  # the same trajectory at several k: judged once
             for k, (res, secs) in out.items():
                 row = {"problem": ps.names[i], "variant": v, "k": k, "time_s": secs,
                        "success": bool(res.success),
                        "polished_blocks": int(res.polished_blocks),
                        "cost": float(res.cost), "first_valid_cost": float(res.first_valid_cost)}
-                if row["success"]:
-                    traj = np.asarray(res.trajectory, np.float64)
+                traj = np.asarray(res.trajectory, np.float64)
+                if row["success"] and traj.tobytes() in judged:
+                    row.update(judged[traj.tobytes()])
+                elif row["success"]:
                     dense = densify_path(traj, 0.005, "spline")
                     chk = check_trajectory_mujoco(model, world64, dense)
                     ends = (np.allclose(traj[0], start64, atol=1e-5)
@@ -211,12 +235,14 @@ def main() -> None:
                                motion_s=timer(traj),
                                issue_s=toppra_duration(traj, vel, np.full_like(vel, ISSUE_ACC)),
                                **spline_metrics(traj, vel))
+                    judged[traj.tobytes()] = {k: row[k] for k in JUDGED}
                 rows.append(row)
+                stream.write(json.dumps(row) + "\n")
+                stream.flush()
         if (i + 1) % 10 == 0:
             print(f"  {i + 1}/{len(ps)} problems, {time.perf_counter() - t_start:.0f} s, "
                   f"load {loadavg()}", flush=True)
     load1 = loadavg()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"load": [load0, load1], "rows": rows}, indent=0))
     print(table(rows, args.variants, ks, len(ps)))
     print(f"\nload {load0} -> {load1}; {time.perf_counter() - t_start:.0f} s; wrote {args.out}")

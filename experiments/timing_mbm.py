@@ -9,10 +9,14 @@ limits (URDF velocity, ``configs/limits/panda.yaml`` acceleration and jerk) with
 differences at 1 kHz. toppra (PyPI) gives the time-optimal duration of the same splines under
 the velocity and acceleration limits, and under the issue's protocol (URDF velocity limits and
 15 rad/s² on every joint, no jerk limit). ``--study`` repeats the timing for other waypoint counts
-and smoothness weights on the first ``--study-limit`` problems of each scene.
+and smoothness weights on the first ``--study-limit`` problems of each scene. ``--results``
+only times the successes of a run's ``results.jsonl`` (``chomp-jax run`` with
+``timing.enabled``): their motion time under the Panda's limits (the run's ``duration_s``, and
+``first_valid_duration_s`` before polishing) and toppra's under the issue protocol.
 
     python experiments/timing_mbm.py [--scenes box bookshelf_small table_pick] [--limit N]
         [--study] [--study-limit 20] [--out runs/timing_mbm]
+    python experiments/timing_mbm.py --results runs/mbm_panda/results.jsonl
 
 Timing runs in float64 (``jax.enable_x64``); solving in the default float32.
 """
@@ -183,8 +187,53 @@ def table(lines):
     return "\n".join(out)
 
 
+def from_results(path: Path, robot, limits) -> None:
+    """Time the successful trajectories of a run's ``results.jsonl`` (``--results``)."""
+    recs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    vel, acc = np.asarray(limits.velocity), np.asarray(limits.acceleration)
+    lines = []
+    for label in sorted({r["label"] for r in recs}):
+        by_scene: dict[str, list] = {}
+        for r in recs:
+            if r["label"] == label:
+                by_scene.setdefault(r["scene"], []).append(r)
+        for scene, rs in [*by_scene.items(), ("all", [r for v in by_scene.values() for r in v])]:
+            good = [r for r in rs if r["success"]]
+            paths = np.array([r["trajectory"] for r in good], np.float64)
+            issue = [toppra_duration(w, vel, np.full_like(acc, ISSUE_ACC)) for w in paths]
+            ours = [r.get("duration_s") for r in good]
+            first = [r.get("first_valid_duration_s") for r in good]
+            line = {"label": label, "scene": scene, "problems": len(rs), "solved": len(good),
+                    "median_motion_s": _median(ours),
+                    "median_first_valid_motion_s": _median(first),
+                    "issue_protocol_median_s": _median(issue),
+                    "median_polished_blocks": _median([r.get("polished_blocks")
+                                                       for r in good]),
+                    "median_solve_s": _median([r["solve_time_s"] for r in rs]),
+                    "p95_solve_s": float(np.percentile([r["solve_time_s"] for r in rs], 95))}
+            lines.append(line)
+            print(json.dumps(line), flush=True)
+    head = ("| planner | scene | solved | median motion, Panda limits: first valid → returned "
+            "(s) | issue protocol median (s) | median blocks polished | median / p95 solve (s) |")
+    out = [head, "|" + "---|" * 7]
+    for x in lines:
+        out.append(f"| {x['label']} | {x['scene']} | {x['solved']} / {x['problems']} | "
+                   f"{x['median_first_valid_motion_s']:.3f} → {x['median_motion_s']:.3f} | "
+                   f"{x['issue_protocol_median_s']:.3f} | {x['median_polished_blocks']:.0f} | "
+                   f"{x['median_solve_s']:.3f} / {x['p95_solve_s']:.3f} |")
+    print("\n".join(out))
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None]
+    return float(np.median(xs)) if xs else float("nan")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--results", type=Path, default=None,
+                    help="only time the successes of this run's results.jsonl (a timed run: "
+                    "its duration_s and first_valid_duration_s, and toppra's issue protocol)")
     ap.add_argument("--scenes", nargs="*", default=list(SCENES))
     ap.add_argument("--limit", type=int, default=None, help="problems per scene (all: None)")
     ap.add_argument("--study", action="store_true",
@@ -200,6 +249,9 @@ def main() -> None:
     limits = cj.load_limits(mbm_root() / "panda" / "panda.urdf",
                             ROOT / "configs" / "limits" / "panda.yaml",
                             joint_names=robot.joint_names)
+    if args.results is not None:
+        from_results(args.results, robot, limits)
+        return
     lines = []
     if not args.no_main:
         per_scene, total = run(robot, limits, args.scenes, args.limit, 32, None,

@@ -2,9 +2,10 @@
 
 References: the natural cubic spline through the returned waypoints (SciPy) checked densely
 against the 2-D point's disc in NumPy; the ``polish_blocks=0`` solve for the first valid
-trajectory; the planner's objective recomputed for the criterion.
+trajectory; the (polishing) objective recomputed for the criterion.
 """
 
+import dataclasses
 from functools import partial
 
 import jax
@@ -52,7 +53,12 @@ def test_polish_valid_and_never_worse_than_first_valid(name):
     # The first valid trajectory is what the solve without polishing returns.
     np.testing.assert_allclose(np.asarray(got.first_valid_trajectory),
                                np.asarray(first.trajectory), atol=1e-9)
-    np.testing.assert_allclose(float(got.first_valid_cost), float(first.cost), rtol=1e-9)
+    # The criterion: the planner's objective with the clearance scaled for polishing.
+    polish = dataclasses.replace(planner,
+                                 clearance=planner.clearance * planner.polish_clearance_scale)
+    ctx = plan_context(problem, polish, OPTIONS["num_waypoints"])
+    np.testing.assert_allclose(float(got.first_valid_cost),
+                               float(polish.objective(ctx, first.trajectory[1:-1])), rtol=1e-9)
     assert int(first.polished_blocks) == 0 and 1 <= int(got.polished_blocks) <= POLISH
     # The returned trajectory: valid by the independent check, ends exact, and its
     # objective (the stated criterion, recomputed) no higher than the first valid one's.
@@ -60,8 +66,7 @@ def test_polish_valid_and_never_worse_than_first_valid(name):
     assert _point_clearance(traj) >= 0.0
     np.testing.assert_array_equal(traj[0], np.asarray(problem.start))
     np.testing.assert_array_equal(traj[-1], np.asarray(problem.goal))
-    ctx = plan_context(problem, planner, OPTIONS["num_waypoints"])
-    objective = float(planner.objective(ctx, got.trajectory[1:-1]))
+    objective = float(polish.objective(ctx, got.trajectory[1:-1]))
     np.testing.assert_allclose(float(got.cost), objective, rtol=1e-9)
     assert float(got.cost) <= float(got.first_valid_cost)
     if name == "gains":

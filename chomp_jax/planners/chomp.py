@@ -33,6 +33,10 @@ class Chomp(Planner):
       tol: relative change of the cost below which a seed counts as converged.
       seed_noise: scale (rad) of the random seeds (via points and smooth perturbations).
       momentum: momentum of the ``"optax"`` variant (unused by ``"covariant"``).
+      polish_clearance_scale: the clearance ε of the obstacle potential while
+        ``solve(..., polish_blocks=k)`` polishes a valid trajectory, as a fraction of
+        ``clearance`` (the fine check still requires no collision): polishing pulls the
+        trajectory shorter and straighter, closer to the obstacles it has already cleared.
       derivative_weights: weights of velocity, acceleration (and jerk) in K; the length
         (static) is the bandwidth of K. Default (0, 1): the classic acceleration-only
         CHOMP metric. (0, 1, 1) adds jerk: the spline through the waypoints (the curve
@@ -53,6 +57,7 @@ class Chomp(Planner):
     tol: float = 1e-5
     seed_noise: float = 0.5
     momentum: float = 0.5
+    polish_clearance_scale: float = 0.5
     derivative_weights: tuple = (0.0, 1.0)
     num_iterations: int = static_field(default=200)
     variant: Literal["covariant", "optax"] = static_field(default="covariant")
@@ -62,7 +67,7 @@ class Chomp(Planner):
     positive_fields: ClassVar[tuple[str, ...]] = (
         "step_size", "obstacle_weight", "smoothness_weight", "clearance", "max_update")
     nonnegative_fields: ClassVar[tuple[str, ...]] = (
-        "joint_limit_weight", "tol", "seed_noise", "momentum")
+        "joint_limit_weight", "tol", "seed_noise", "momentum", "polish_clearance_scale")
 
     def init(self, ctx: PlanContext, q0: jax.Array) -> ChompState:
         """Initial state for interior waypoints q0 (n, dof); its cost comes with the first step."""

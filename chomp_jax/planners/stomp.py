@@ -43,6 +43,10 @@ class Stomp(Planner):
       joint_limit_weight: weight of the joint-limit penalty.
       tol: relative change of the cost below which a seed counts as converged.
       seed_noise: scale (rad) of the random seeds.
+      polish_clearance_scale: the clearance ε of the obstacle potential while
+        ``solve(..., polish_blocks=k)`` polishes a valid trajectory, as a fraction of
+        ``clearance`` (the fine check still requires no collision): polishing pulls the
+        trajectory shorter and straighter, closer to the obstacles it has already cleared.
       derivative_weights: weights of velocity, acceleration (, jerk) in R = K.
       num_iterations: static iteration budget.
       num_rollouts: static number of rollouts per iteration (reused ones included).
@@ -58,6 +62,7 @@ class Stomp(Planner):
     joint_limit_weight: float = 100.0
     tol: float = 1e-5
     seed_noise: float = 0.5
+    polish_clearance_scale: float = 0.5
     derivative_weights: tuple = (0.0, 1.0)
     num_iterations: int = static_field(default=200)
     num_rollouts: int = static_field(default=16)
@@ -67,7 +72,8 @@ class Stomp(Planner):
     positive_fields: ClassVar[tuple[str, ...]] = (
         "obstacle_weight", "smoothness_weight", "clearance", "noise_scale", "temperature",
         "noise_decay")
-    nonnegative_fields: ClassVar[tuple[str, ...]] = ("joint_limit_weight", "tol", "seed_noise")
+    nonnegative_fields: ClassVar[tuple[str, ...]] = ("joint_limit_weight", "tol", "seed_noise",
+                                                     "polish_clearance_scale")
 
     def validate(self) -> None:
         """``Planner.validate`` plus ``0 <= num_reuse < num_rollouts``."""

@@ -18,7 +18,9 @@ class Result(NamedTuple):
       success: () bool, True only if the fine-resolution check passed.
       status: () int32 ``Status`` code.
       iterations: () int32 iterations the returned seed ran.
-      cost: () final total cost of the returned trajectory (the planner's objective).
+      cost: () final total cost of the returned trajectory (the planner's objective; with
+        ``polish_blocks`` > 0, the polishing objective: ``clearance`` scaled by the
+        planner's ``polish_clearance_scale``).
       cost_history: (num_iterations,) cost of the returned seed per iteration (the last
         value repeats after it stopped).
       min_distance: () smallest signed distance (world or self) along the checked path.
@@ -43,8 +45,9 @@ class Result(NamedTuple):
       position_error: () metres, forward kinematics of the last waypoint against a pose
         goal (the largest over its links); None unless the goal is a pose.
       orientation_error: () radians, likewise.
-      first_valid_cost: () the planner's objective of the first valid trajectory the solve
-        found (NaN: none); with ``polish_blocks`` > 0 ``cost`` ≤ it on success, else equal.
+      first_valid_cost: () the objective (as ``cost``) of the first valid trajectory the
+        solve found (NaN: none); with ``polish_blocks`` > 0 ``cost`` ≤ it on success, else
+        equal.
       first_valid_trajectory: (T, dof) that first valid trajectory (the returned one when
         nothing was polished; meaningless where ``first_valid_cost`` is NaN).
       first_valid_duration: () its motion time in seconds under the ``timing`` spec (NaN:

@@ -14,6 +14,7 @@ budget is spent. Finished seeds are frozen by masks, so shapes never change.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from collections.abc import Callable
@@ -298,7 +299,10 @@ def solve(
         fine-checks the seed of lowest objective among those free at their waypoints, and
         the valid trajectory of lowest objective seen (the first valid one included) is
         returned: never an invalid one, never one of higher objective than the first
-        valid. No seed restarts and the global stage does not run while polishing.
+        valid. No seed restarts and the global stage does not run while polishing. The
+        objective of the polishing blocks, and of this comparison, is the planner's with
+        its ``clearance`` scaled by the planner's ``polish_clearance_scale`` (CHOMP,
+        STOMP); ``Result.cost`` and ``first_valid_cost`` are then values of it.
         ``Result.first_valid_cost`` / ``first_valid_trajectory`` /
         ``first_valid_duration`` describe the first valid trajectory,
         ``Result.polished_blocks`` counts the blocks run after it. 0: the first valid
@@ -386,7 +390,24 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     ctx = plan_context(problem, planner, num_waypoints, backend, cost_fn, terms)
     metric = ctx.metric
     init = jax.vmap(lambda q: planner.init(ctx, q[1:-1]))
-    step = jax.vmap(lambda s, k: planner.step(ctx, s, k))
+    # The polishing objective: the planner's own, with its clearance scaled by
+    # ``polish_clearance_scale`` where the planner has one (a traced float).
+    polish_planner = planner
+    if polish_blocks and hasattr(planner, "polish_clearance_scale"):
+        polish_planner = dataclasses.replace(
+            planner, clearance=planner.clearance * planner.polish_clearance_scale)
+    polish_ctx = PlanContext(problem, metric, _state_cost(problem, polish_planner, backend,
+                                                          cost_fn, terms))
+
+    def step(states, keys, polishing=None):
+        if polishing is None:
+            return jax.vmap(lambda st, k: planner.step(ctx, st, k))(states, keys)
+        # One step of the objective of the phase: the planner's own, or the polishing one.
+        eff = jax.tree_util.tree_map(lambda a, b: jnp.where(polishing, a, b),
+                                     polish_planner, planner)
+        eff_ctx = PlanContext(problem, metric, _state_cost(problem, eff, backend, cost_fn,
+                                                           terms))
+        return jax.vmap(lambda st, k: eff.step(eff_ctx, st, k))(states, keys)
 
     k_seed, k_loop = jax.random.split(key)
     seeds = make_seeds(problem, metric, k_seed, num_seeds, num_waypoints, planner.seed_noise)
@@ -425,7 +446,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     def objectives(trajs):
         # The planner's objective of each seed's trajectory (T, dof) (the polishing
         # criterion); a non-finite one ranks last.
-        costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(trajs)
+        costs = jax.vmap(lambda t: polish_planner.objective(polish_ctx, t[1:-1]))(trajs)
         return jnp.where(jnp.isfinite(costs), costs, jnp.inf)
 
     def candidate_check(trajs, nonfinite, polishing=None, costs=None):
@@ -469,7 +490,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
 
     def one_iteration(s: LoopState, it) -> tuple[LoopState, None]:
         key, sub = jax.random.split(s.key)
-        new, cost = step(s.states, jax.random.split(sub, num_seeds))
+        new, cost = step(s.states, jax.random.split(sub, num_seeds),
+                         (s.first_block >= 0) if polish_blocks else None)
         ok = jnp.isfinite(cost) & jnp.all(jnp.isfinite(new.q), axis=(1, 2))
         accept = ~s.done & ok
         nonfinite = s.nonfinite | (~s.done & ~ok)
@@ -748,14 +770,20 @@ def plan_context(problem: Any, planner: Planner, num_waypoints: int,
     traj = jax.ShapeDtypeStruct((num_waypoints, dof), jnp.result_type(problem.start))
     if planner.needs_gradient:
         check_differentiable(terms, problem, traj, type(planner).__name__)
-    base = (planner.state_cost(problem, backend) if cost_fn is None
-            else partial(cost_fn, problem))
-    state_cost = with_terms(base, terms, problem)
+    state_cost = _state_cost(problem, planner, backend, cost_fn, terms)
     if terms:
         # Shapes of every term's output, checked now with a one-line error.
         jax.eval_shape(state_cost, traj)
     metric = make_metric(num_waypoints, planner.derivative_weights, problem.start, problem.goal)
     return PlanContext(problem, metric, state_cost)
+
+
+def _state_cost(problem: Any, planner: Planner, backend: CollisionBackend,
+                cost_fn: Callable | None, terms: tuple) -> Callable:
+    """The planner's built-in state cost (or ``cost_fn``) plus the terms' contributions."""
+    base = (planner.state_cost(problem, backend) if cost_fn is None
+            else partial(cost_fn, problem))
+    return with_terms(base, terms, problem)
 
 
 def jit_solve(validate: bool = True, **options) -> Callable:
