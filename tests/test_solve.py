@@ -309,6 +309,7 @@ PLANNER_AXES = Chomp(
     tol=None,
     seed_noise=None,
     momentum=None,
+    polish_clearance_scale=None,
     derivative_weights=None,
 )
 sweep = jax.jit(jax.vmap(_counted_solve, in_axes=(None, PLANNER_AXES, None)))
