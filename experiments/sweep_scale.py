@@ -9,8 +9,8 @@ the first ``--throughput-limit`` problems per scene of it, on every mode, each a
 - ``queue``: in-process, vmapped lanes refilled as items stop (the default engine);
 - ``vmap``: in-process, one vmapped solve per chunk of items (no refilling);
 - ``loop``: in-process, a Python loop over one compiled solve;
-- ``local``: ``--executor local --workers N`` (queue engine in each process);
-- ``ray``: ``--executor ray --workers N`` on a local Ray cluster (queue engine).
+- ``local``: ``--executor local --workers N`` (``--worker-engine``, default loop);
+- ``ray``: ``--executor ray --workers N`` on a local Ray cluster (likewise).
 
 Throughput is problem·combinations per second of the solving session's wall time (worker
 start, problem loading and compiles included: what a user waits for), and, for the
@@ -61,13 +61,15 @@ def problem_folder(out: str, robot: str, scenes: list[str]) -> str:
     return dst
 
 
-def sweep(mode: str, folder: str, common: list[str], workers: int, log) -> dict:
+def sweep(mode: str, folder: str, common: list[str], workers: int, log,
+          worker_engine: str = "loop") -> dict:
     """Run (or resume) one mode's sweep; return its metadata."""
     args = ["chomp-jax", "sweep", CONFIG, "--out", folder, *common]
     if mode in ("queue", "vmap", "loop"):
         args += ["--set", f"sweep.engine={mode}"]
     else:
-        args += ["--executor", mode, "--workers", str(workers)]
+        args += ["--executor", mode, "--workers", str(workers),
+                 "--set", f"sweep.engine={worker_engine}"]
     meta_path = os.path.join(folder, "metadata.json")
     if os.path.isfile(meta_path):
         with open(meta_path) as fh:
@@ -85,7 +87,7 @@ def sweep(mode: str, folder: str, common: list[str], workers: int, log) -> dict:
         return json.load(fh)
 
 
-def interleaved(folder: str, common: list[str], limit: int | None, rounds: int,
+def interleaved(config: str, common: list[str], limit: int | None, rounds: int,
                 width: int) -> None:
     """The three in-process engines on the same items, in one process, A B C A B C ...
 
@@ -105,7 +107,7 @@ def interleaved(folder: str, common: list[str], limit: int | None, rounds: int,
     for i in range(0, len(common), 2):
         sets.append(common[i + 1])
     sets.append("problems.limit=" + ("null" if limit is None else str(limit)))
-    cfg = load_config(CONFIG, sets)
+    cfg = load_config(config, sets)
     keys_swept, combos = cfg.sweep.combinations()
     with jax.enable_x64(cfg.x64):
         problems = build_problems(cfg)
@@ -156,7 +158,12 @@ def main() -> None:
                     help="problems per scene of the throughput runs (default: --limit)")
     ap.add_argument("--modes", default=",".join(MODES))
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--worker-engine", default="loop", choices=("queue", "vmap", "loop"),
+                    help="engine of the local and ray workers (default: the default)")
     ap.add_argument("--chunk-size", type=int, default=16, help="lanes (sweep.chunk_size)")
+    ap.add_argument("--config", default=CONFIG,
+                    help="with --interleave: another sweep config (e.g. "
+                         "configs/sweep_point2d.yaml: its own problems and grid)")
     ap.add_argument("--interleave", type=int, default=0, metavar="ROUNDS",
                     help="instead: time the in-process engines interleaved in one process "
                          "on the throughput problems, ROUNDS rounds")
@@ -173,7 +180,9 @@ def main() -> None:
     tlimit = args.throughput_limit if args.throughput_limit is not None else args.limit
     if args.interleave:
         print(f"load before: {load()}")
-        interleaved(folder, common, tlimit, args.interleave, args.chunk_size)
+        if args.config != CONFIG:
+            common = ["--set", f"sweep.chunk_size={args.chunk_size}"]
+        interleaved(args.config, common, tlimit, args.interleave, args.chunk_size)
         print(f"load after: {load()}")
         return
     log_path = os.path.join(args.out, "sweep_scale.log")
@@ -190,7 +199,7 @@ def main() -> None:
             results[mode] = sweep(mode, os.path.join(args.out, mode),
                                   [*common, "--set", "problems.limit="
                                    + ("null" if tlimit is None else str(tlimit))],
-                                  args.workers, log)
+                                  args.workers, log, args.worker_engine)
         print(f"load after: {load()}", file=log, flush=True)
 
     with open(os.path.join(main_dir, "sweep.csv")) as fh:

@@ -4,10 +4,11 @@ Commands:
   * ``chomp-jax run CONFIG [--set k=v ...] [--out DIR]``: solve every problem with every
     planner of the config and write ``results.jsonl``, ``summary.md``, ``metadata.json`` and
     PNG plots into DIR; print the summary table.
-  * ``chomp-jax sweep CONFIG [--set k=v ...] [--out DIR]``: solve the config's hyperparameter
-    grid as one compiled, vmapped call over the combinations (chunked; the last chunk is
-    padded so it does not recompile) and write ``sweep.csv``, ``sweep.md``, ``sweep.jsonl``,
-    ``metadata.json`` and, for a 2-D grid, ``sweep_heatmap.png``.
+  * ``chomp-jax sweep CONFIG [--set k=v ...] [--out DIR]``: solve every problem with every
+    hyperparameter combination of the config's sweep (``app.sweep``: one compile per static
+    combination, on the executor of ``sweep.executor``) and write ``sweep.csv``,
+    ``sweep.md``, ``sweep.jsonl``, ``sweep_items.jsonl``, ``metadata.json``,
+    ``sweep_pareto.png`` and, for a 2-D grid, ``sweep_heatmap.png``.
   * ``chomp-jax schema``: print every config key with its default (Markdown).
   * ``chomp-jax robot FOLDER [--scene DIR ...] [--out PNG] [--json]``: print what was loaded
     for a robot folder or URDF (joints, limits, spheres, self pairs checked and skipped,
@@ -68,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="chomp-jax", description="Batched CHOMP/STOMP trajectory optimization in JAX.")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, text in (("run", "solve every problem with every planner of CONFIG"),
-                       ("sweep", "solve CONFIG's hyperparameter grid in one compiled call")):
+                       ("sweep", "solve every problem of CONFIG with every combination of "
+                                 "its sweep")):
         p = sub.add_parser(name, help=text, description=text)
         p.add_argument("config", help="YAML config file (see `chomp-jax schema`)")
         p.add_argument("--set", dest="overrides", action="append", default=[],

@@ -2,7 +2,7 @@
 
 Every combination solves every problem of the config. The (combination, problem) items of
 one static combination (``num_waypoints``, ``num_seeds``, the planner's integer static
-fields) share one compiled engine (``runtime.queue.Engine``: lanes refilled as items stop);
+fields) share one compiled engine (``runtime.queue.Engine`` of ``sweep.engine``);
 items go to the workers in tasks (``runtime.executors``: in this process, local processes or
 Ray actors), each worker keeps its engines across tasks, and the driver appends every
 finished task's records to ``sweep_items.jsonl`` (one line per item) at once. ``--resume``

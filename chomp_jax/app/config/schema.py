@@ -155,11 +155,12 @@ class SweepConfig:
         minimum=1,
     )
     engine: Literal["queue", "vmap", "loop"] = _field(
-        "queue",
-        "`queue`: a lane whose item stopped is refilled with the next item after every "
-        "block (`chomp_jax.runtime.queue`); `vmap`: one vmapped solve per chunk of items, "
-        "which runs until its slowest item stops; `loop`: a Python loop over one compiled "
-        "solve.",
+        "loop",
+        "`loop`: a Python loop over one compiled solve (the fastest on CPUs: "
+        "`experiments/sweep_scale.py`); `queue`: `chunk_size` vmapped lanes, a lane whose "
+        "item stopped refilled with the next item after every block "
+        "(`chomp_jax.runtime.queue`); `vmap`: one vmapped solve per `chunk_size` items, "
+        "which runs until its slowest item stops. All give the same results.",
     )
     executor: Literal["inprocess", "local", "ray"] = _field(
         "inprocess",
