@@ -246,9 +246,12 @@ def _tasks(cfg: Config, combos: Sequence[tuple[int, Mapping[str, Any]]], todo: s
     tasks = []
     for k, members in groups.items():
         width = max(1, min(sw.chunk_size, (group_combos or len(members)) * len(names)))
-        size = sw.task_size or 4 * width
         items = [(pos, j) for pos, (index, params) in enumerate(members)
                  for j in range(len(names)) if (combo_key(params), names[j]) in todo]
+        size = sw.task_size or 4 * width
+        if not sw.task_size and sw.executor != "inprocess":
+            # At least 4 tasks per worker: the workers stay evenly loaded to the end.
+            size = min(size, max(1, -(-len(items) // (4 * sw.workers))))
         for s in range(0, len(items), size):
             part = items[s:s + size]
             used = sorted({pos for pos, _ in part})

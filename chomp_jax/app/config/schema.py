@@ -176,7 +176,8 @@ class SweepConfig:
         None, "`executor: ray`: address of a running Ray cluster (null: start a local one "
         "with `workers` CPUs); `--address`.")
     task_size: int = _field(
-        0, "(combination, problem) items per task sent to a worker (0: 4 x `chunk_size`); "
+        0, "(combination, problem) items per task sent to a worker (0: 4 x the lanes, and "
+        "for `local` / `ray` at most a static combination's items / (4 x `workers`)); "
         "results stream back to the driver a task at a time.", minimum=0)
     max_retries: int = _field(
         3, "Times a task whose worker died is run again (on a new worker) before the sweep "
