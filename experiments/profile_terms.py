@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax import Chomp, runtime
-from chomp_jax._pytree import replace
 from chomp_jax.costs import obstacle_costs, obstacle_potential, self_collision_costs
 from chomp_jax.data import mbm_root
 from chomp_jax.geometry.distance import obstacle_distances
