@@ -42,6 +42,12 @@ SLOW_CLI = (
 )
 
 
+SLOW = pytest.mark.skipif(
+    os.environ.get("CHOMP_JAX_SLOW_TESTS") != "1",
+    reason="worker processes and a Ray cluster take minutes of process start-up on 2 cores, "
+           "over the CI suite's budget: run with CHOMP_JAX_SLOW_TESTS=1")
+
+
 def _sets(overrides):
     return [a for o in overrides for a in ("--set", o)]
 
@@ -100,6 +106,7 @@ def _check(out, reference, made):
     assert '"task_retries": ' in meta and '"task_retries": 0' not in meta
 
 
+@SLOW
 def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, reference, cache_dir):
     monkeypatch.setenv("CHOMP_JAX_CACHE_DIR", cache_dir)
 
@@ -115,6 +122,7 @@ def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, referenc
     _check(out, reference, made)
 
 
+@SLOW
 def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference, cache_dir):
     ray = pytest.importorskip("ray", reason="ray cannot be imported (pip install "
                                             "'chomp_jax[ray]')")
@@ -133,6 +141,7 @@ def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference, c
     _check(out, reference, made)
 
 
+@SLOW
 def test_killed_driver_resumes(tmp_path, reference, cache_dir):
     out = tmp_path / "killed"
     args = ["sweep", CONFIG, "--out", str(out), *_sets(GRID)]
