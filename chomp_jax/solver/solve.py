@@ -100,12 +100,14 @@ GLOBAL_POLISH_BLOCKS = 3
 ends the solve: the first valid candidate still has the global path's corners, so it is
 kept (``LoopState.fallback``) and smoothed further; the last valid one is returned."""
 
-POLISH_BLOCKS = 2
+POLISH_BLOCKS = 0
 """Default ``solve(..., polish_blocks=...)``: blocks of polishing after the first valid
 trajectory (0: the first valid trajectory ends the solve). The first valid seed has just left
 collision and is far from converged: a block or two of the objective with the clearance
 halved (``polish_clearance_scale``) shortens and straightens it, most of what more blocks
-give, for the time of those blocks (``experiments/motion_time.py`` measures it)."""
+give, for the time of those blocks (``experiments/motion_time.py`` measures it). Off by
+default for now: ``polish_blocks=2`` is the measured choice for motion time, at a multiple
+of the time to a valid trajectory."""
 
 GLOBAL_BLOCKS = 5
 """Most blocks the optimizer gets after a restart along a global path whose own waypoints
