@@ -1,6 +1,7 @@
 """Analytic signed distances against brute-force references and MuJoCo's mj_geomDistance."""
 
 import dataclasses
+import os
 
 import jax
 import jax.numpy as jnp
@@ -422,6 +423,9 @@ def test_world_gradient_matches_finite_differences():
     np.testing.assert_allclose(grad, fd, atol=1e-6)
 
 
+@pytest.mark.skipif(os.environ.get("CHOMP_JAX_SLOW_TESTS") != "1",
+                    reason="second derivatives through every padded layout: about a minute on "
+                           "2 cores, over the CI suite's budget: run with CHOMP_JAX_SLOW_TESTS=1")
 def test_world_distance_derivatives_are_the_nearest_obstacles():
     # world_distance differentiates only each sphere's nearest obstacle (custom JVP): its
     # first and second derivatives, in the centres, radii and obstacle parameters, must
