@@ -47,17 +47,22 @@ class CompileCounter:
         jax.monitoring.unregister_event_duration_listener(self)
 
 
-SLOW_CLI = (
-    "import sys, time\n"
-    "from chomp_jax.app import report\n"
-    "write = report.JsonlAppender.write\n"
-    "def slow(self, recs):\n"
-    "    write(self, recs)\n"
-    "    time.sleep(0.4)\n"
-    "report.JsonlAppender.write = slow\n"
-    "from chomp_jax.app.cli import main\n"
-    "sys.exit(main(sys.argv[1:]))\n"
-)
+def slow_cli(pause: float = 0.4) -> str:
+    """``python -c slow_cli(pause) run ...``: the CLI with every results append slowed down."""
+    return (
+        "import sys, time\n"
+        "from chomp_jax.app import report\n"
+        "write = report.JsonlAppender.write\n"
+        "def slow(self, recs):\n"
+        "    write(self, recs)\n"
+        f"    time.sleep({pause})\n"
+        "report.JsonlAppender.write = slow\n"
+        "from chomp_jax.app.cli import main\n"
+        "sys.exit(main(sys.argv[1:]))\n"
+    )
+
+
+SLOW_CLI = slow_cli()
 """``python -c SLOW_CLI run ...``: the CLI with every results.jsonl append slowed down, so a
 test can interrupt a run between problems."""
 

@@ -14,6 +14,7 @@ import sys
 import time
 
 import pytest
+from conftest import slow_cli
 from test_sweep import CONFIG, FAST, csv_rows, same_results
 
 from chomp_jax.app import sweep as sweep_mod
@@ -29,17 +30,7 @@ GRID = [*FAST, "sweep.grid.step_size=[0.1, 0.3]", "sweep.grid.obstacle_weight=[1
 
 
 # A driver that writes slowly (one second after each streamed task), to be killed mid-sweep.
-SLOW_CLI = (
-    "import sys, time\n"
-    "from chomp_jax.app import report\n"
-    "write = report.JsonlAppender.write\n"
-    "def slow(self, recs):\n"
-    "    write(self, recs)\n"
-    "    time.sleep(1.0)\n"
-    "report.JsonlAppender.write = slow\n"
-    "from chomp_jax.app.cli import main\n"
-    "sys.exit(main(sys.argv[1:]))\n"
-)
+SLOW_CLI = slow_cli(1.0)
 
 
 SLOW = pytest.mark.skipif(
