@@ -12,10 +12,12 @@ from chomp_jax import runtime
 from chomp_jax.problems.builtin import seed_point2d
 from chomp_jax.runtime.queue import solve_items
 
-OPTIONS = dict(num_waypoints=16, num_seeds=2, check_points=256, seeding="local",
-               restarts=False, curve="linear")  # smaller programs: faster compiles
+OPTIONS = dict(num_waypoints=16, num_seeds=2, check_points=256, restarts=False,
+               curve="linear")  # smaller programs: faster compiles
 # Step sizes whose solves stop after very different block counts: lanes stop at different
-# times and are refilled while the others run.
+# times and are refilled while the others run; with seeding "auto" (the default) some items
+# run the global stage and others do not, so the queue's global stage, gathered from the
+# lanes that need it, must leave the other lanes as they are.
 PLANNERS = [cj.Chomp(clearance=0.2, num_iterations=60, step_size=s, obstacle_weight=w)
             for s, w in ((0.05, 100.0), (0.3, 1.0), (0.2, 3.0), (1.0, 300.0))]
 
@@ -55,9 +57,12 @@ def test_refilled_lanes_equal_single_solves(setup):
         assert int(res.status[i]) == int(w.status), i
         assert int(res.iterations[i]) == int(w.iterations), i
         assert int(res.seed_index[i]) == int(w.seed_index), i
+        assert bool(res.global_seeded[i]) == bool(w.global_seeded), i
         # vmapped and unbatched compiles may differ in the last bits of a float.
         np.testing.assert_allclose(res.trajectory[i], np.asarray(w.trajectory),
                                    rtol=0, atol=1e-9)
+    seeded = np.asarray(res.global_seeded, bool)
+    assert seeded.any() and not seeded.all()  # the global stage ran in some lanes only
     assert np.all(got.time_s > 0) and got.compile_time_s > 0
     # Blocks per item are what the loop ran: iterations fit in them.
     assert np.all(got.blocks * 10 >= res.iterations)

@@ -7,8 +7,12 @@ so an item equals ``chomp_jax.solve(problem, planner, key)``):
 - ``"queue"``: a jitted, vmapped batch of ``width`` lanes stepped one block at a time
   (``chomp_jax.solve_stepper``). After every block the lanes whose member stopped are
   refilled with the next items (a ``where`` of freshly initialised states into those
-  lanes), so the batch never waits for its slowest member. Stopped states are gathered on
-  the host and finished ``width`` at a time.
+  lanes), so the batch never waits for its slowest member. The global stage of
+  ``seeding="auto"`` runs inside the block call on the lanes that need it only,
+  ``global_lanes`` at a time (``_block_step``), not on every lane as a vmapped
+  ``advance`` would. Lane inputs and states stay on the device: stopped lanes are copied
+  into a buffer finished ``width`` at a time, and refilled from a batch of ``width`` items
+  initialised ahead (copies by index, ``_move``).
 - ``"vmap"``: one compiled, vmapped ``solve`` over ``width`` items per call; a call runs
   until its slowest member stops (no refilling).
 - ``"loop"``: a Python loop over one compiled, unbatched ``solve``.
@@ -18,8 +22,9 @@ item). Per-item wall time (``ItemsResult.time_s``):
 
 - ``"queue"``: the item's share of every compiled call it took part in: each block call's
   wall time divided by ``width`` for every block the item spent in a lane, plus its share
-  of the init and finish calls of its batch (so the item times add up to the engine's
-  wall time, apart from host bookkeeping and the idle lanes of the last blocks).
+  of the init and finish calls of its batch and of the copies into and out of its lane
+  (so the item times add up to the engine's wall time, apart from host bookkeeping and the
+  idle lanes of the last blocks).
 - ``"vmap"``: the wall time of its call divided by the real items of the call.
 - ``"loop"``: the wall time of its own call.
 
@@ -49,6 +54,12 @@ from chomp_jax.solver.solve import solve_stepper
 
 ENGINES = ("queue", "vmap", "loop")
 """Values of ``solve_items(..., engine=...)``."""
+
+GLOBAL_LANES = 1
+"""Default lanes of the ``"queue"`` engine's global stage: the lanes that need it in a block
+run it this many at a time (``_block_step``). One: a vmapped global search runs until its
+slowest member stops, so a group wider than one costs its slowest lane's search for every
+member, and a lane that does not need the stage but fills a group costs a full search."""
 
 _GOAL_SET_OPTIONS = ("num_goals", "goal_strategy", "ik_options")
 
@@ -121,6 +132,60 @@ def _iteration_blocks(result: Any, opts: dict[str, Any]) -> np.ndarray:
     return -(-np.asarray(result.iterations, dtype=np.int64) // every)
 
 
+def _where_lanes(mask: jax.Array, a: Any, b: Any) -> Any:
+    """Per lane, leaves of ``a`` where ``mask`` (W,) holds, else of ``b``."""
+    return jax.tree.map(
+        lambda x, y: jnp.where(mask.reshape((-1,) + (1,) * (x.ndim - 1)), x, y), a, b)
+
+
+def _take_lanes(tree: Any, axes: Any, idx: jax.Array) -> Any:
+    """Lanes ``idx`` of a vmapped argument (leaves of axis None are shared, kept whole)."""
+    return jax.tree.map(lambda a, x: x if a is None else jax.tree.map(lambda y: y[idx], x),
+                        axes, tree, is_leaf=lambda a: a is None)
+
+
+def _block_step(stepper: Any, axes: tuple[Any, Any, Any], global_lanes: int) -> Callable:
+    """One block of every running lane, the global stage on the lanes that need it only.
+
+    ``step(problems, planners, keys, state, active) -> (state, running)`` over W lanes
+    equals ``vmap(stepper.advance)`` followed by ``vmap(stepper.running)`` on the lanes
+    where ``active`` (W,) holds (the others are left as they are), but
+    where ``vmap(advance)`` would run the global stage (``Stepper.global_stage``: the
+    global search, its path's fine check, the new seeds) for all W lanes whenever one lane
+    needs it (a batched ``while_loop``'s body runs for every member), here it runs on
+    ``global_lanes`` lanes at a time, gathered from those whose ``need`` holds, in a
+    ``while_loop`` that ends when none is left: its cost is that of the lanes that need it.
+    """
+    vm = {name: jax.vmap(getattr(stepper, name), in_axes=(*axes, 0))
+          for name in ("running", "begin", "end")}
+    glob = jax.vmap(stepper.global_stage, in_axes=(*axes, 0))
+
+    def step(p, pl, k, s, active):
+        run = vm["running"](p, pl, k, s) & active
+        begun, need = vm["begin"](p, pl, k, s)
+        need = need & run
+
+        def one_group(carry):
+            s1, left = carry
+            # The first ``global_lanes`` lanes that still need the stage (stable: lanes in
+            # order; when fewer are left, lanes that do not need it fill the group and are
+            # kept as they are).
+            idx = jnp.argsort(~left, stable=True)[:global_lanes]
+            sel = left[idx]
+            sub = jax.tree.map(lambda x: x[idx], s1)
+            out = glob(_take_lanes(p, axes[0], idx), _take_lanes(pl, axes[1], idx),
+                       _take_lanes(k, axes[2], idx), sub)
+            out = _where_lanes(sel, out, sub)
+            s1 = jax.tree.map(lambda x, y: x.at[idx].set(y), s1, out)
+            return s1, left.at[idx].set(False)
+
+        begun, _ = jax.lax.while_loop(lambda c: jnp.any(c[1]), one_group, (begun, need))
+        s = _where_lanes(run, vm["end"](p, pl, k, begun), s)
+        return s, vm["running"](p, pl, k, s)
+
+    return step
+
+
 def _signature(tree: Any) -> str:
     leaves, treedef = jax.tree_util.tree_flatten(tree)
     return str(treedef) + str([(np.shape(x), np.asarray(x).dtype.str) for x in leaves])
@@ -141,6 +206,8 @@ class Engine:
         last padded with repeats.
       mjx: compile with the MJX-friendly XLA:CPU options (None: from the first problems, as
         ``solve_batched``).
+      global_lanes: ``"queue"``: lanes of the global stage, which runs on the lanes that
+        need it only, this many at a time (``GLOBAL_LANES``).
 
     Attributes:
       compile_time_s: lowering + compilation time so far, with one untimed warm-up call of
@@ -149,11 +216,14 @@ class Engine:
     """
 
     def __init__(self, opts: dict[str, Any], *, engine: str = "queue", width: int = 16,
-                 mjx: bool | None = None):
+                 mjx: bool | None = None, global_lanes: int = GLOBAL_LANES):
         if engine not in ENGINES:
             raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
         if int(width) < 1:
             raise ValueError(f"width must be >= 1, got {width}")
+        if int(global_lanes) < 1:
+            raise ValueError(f"global_lanes must be >= 1, got {global_lanes}")
+        self.global_lanes = int(global_lanes)
         self.opts = dict(opts)
         self.engine = engine
         self.width = 1 if engine == "loop" else int(width)
@@ -204,7 +274,7 @@ class Engine:
 
 def solve_items(problems: ProblemSet, planners: Sequence[Any], items: Any, keys: Any,
                 opts: dict[str, Any], *, engine: str = "queue", width: int = 16,
-                mjx: bool | None = None,
+                mjx: bool | None = None, global_lanes: int = GLOBAL_LANES,
                 on_done: Callable[[np.ndarray, Any, np.ndarray], None] | None = None
                 ) -> ItemsResult:
     """Solve M (planner, problem) items with one compiled engine (``Engine``, used once).
@@ -219,6 +289,7 @@ def solve_items(problems: ProblemSet, planners: Sequence[Any], items: Any, keys:
       engine: ``"queue"`` (lanes refilled), ``"vmap"`` or ``"loop"`` (module docstring).
       width: lanes of the batch (``"queue"``, ``"vmap"``); at most M are used.
       mjx: compile with the MJX-friendly XLA:CPU options (None: as ``solve_batched``).
+      global_lanes: ``"queue"``: lanes of its global stage (``Engine``).
       on_done: optional ``f(item_positions, result_part, time_s)`` called as items finish
         (``result_part`` a ``Result`` of host arrays, one member per position), so a
         caller can stream them.
@@ -230,7 +301,8 @@ def solve_items(problems: ProblemSet, planners: Sequence[Any], items: Any, keys:
       ValueError: an unknown engine, an empty item list or an index out of range.
     """
     m = np.asarray(items).reshape(-1, 2).shape[0]
-    eng = Engine(opts, engine=engine, width=max(1, min(int(width), m)), mjx=mjx)
+    eng = Engine(opts, engine=engine, width=max(1, min(int(width), m)), mjx=mjx,
+                 global_lanes=global_lanes)
     return eng.run(problems, planners, items, keys, on_done)
 
 
@@ -298,41 +370,61 @@ def _run_vmap(eng, problems, stacked, items, keys, opts, width, mjx, on_done) ->
                        time.perf_counter() - t_start, calls, "vmap", width)
 
 
+def _move(dst: Any, src: Any, dst_idx: jax.Array, src_idx: jax.Array, axes: Any) -> Any:
+    """``dst`` with its lanes ``dst_idx`` set to the lanes ``src_idx`` of ``src``.
+
+    Batched leaves only (leaves of axis None are shared and kept); a ``dst_idx`` out of
+    range is dropped.
+    """
+    def one(a, d, s):
+        if a is None:
+            return d
+        return jax.tree.map(lambda x, y: x.at[dst_idx].set(y[src_idx], mode="drop"), d, s)
+
+    return jax.tree.map(one, axes, dst, src, is_leaf=lambda a: a is None)
+
+
 def _run_queue(eng, problems, stacked, items, keys, opts, width, mjx, on_done) -> ItemsResult:
     m = items.shape[0]
     stepper = solve_stepper(**{k: v for k, v in opts.items() if k not in _GOAL_SET_OPTIONS})
-    first = np.arange(min(width, m))
-    lane_in = _lanes(problems, stacked, keys, items, _padded(first, width))
-    axes = (problem_axes(lane_in[0]), 0, 0)
-
-    def step(p, pl, k, s):
-        s = jax.vmap(stepper.advance, in_axes=(*axes, 0))(p, pl, k, s)
-        return s, jax.vmap(stepper.running, in_axes=(*axes, 0))(p, pl, k, s)
-
-    def refill(mask, fresh, s):
-        return jax.tree.map(
-            lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), fresh, s)
-
+    host_in = _lanes(problems, stacked, keys, items, _padded(np.arange(min(width, m)), width))
+    axes = (problem_axes(host_in[0]), 0, 0)
+    block = _block_step(stepper, axes, min(eng.global_lanes, width))
     init_vm = jax.vmap(stepper.init, in_axes=axes)
-    init_fn = _xla.cpu_jit(init_vm, mjx=mjx)
-    step_fn = _xla.cpu_jit(step, mjx=mjx)
-    finish_fn = _xla.cpu_jit(jax.vmap(stepper.finish, in_axes=(*axes, 0)), mjx=mjx)
-    refill_fn = _xla.cpu_jit(refill)
 
-    def build() -> tuple[Any, Any, Any, Any]:
-        state_shape = jax.eval_shape(init_vm, *lane_in)
-        return (init_fn.lower(*lane_in).compile(),
-                step_fn.lower(*lane_in, state_shape).compile(),
-                finish_fn.lower(*lane_in, state_shape).compile(),
-                refill_fn.lower(jax.ShapeDtypeStruct((width,), bool), state_shape,
-                                state_shape).compile())
+    # Every lane's inputs (problem, planner, key) and state stay on the device: lanes are
+    # refilled from a batch initialised ahead, and stopped lanes are collected into a
+    # buffer finished ``width`` at a time, by index (an index of ``width`` is dropped).
+    def init(p, pl, k):
+        return (p, pl, k), init_vm(p, pl, k)
 
-    def warm(fns: Any) -> Any:
-        s0 = fns[0](*lane_in)
-        s1, _ = fns[1](*lane_in, s0)
-        return fns[2](*lane_in, s1), fns[3](np.zeros(width, bool), s0, s1)
+    def step(lane_in, s, active):
+        return block(*lane_in, s, active)
 
-    init_c, step_c, finish_c, refill_c = eng._get("queue", build, *lane_in, warm=warm)
+    def move(dst_in, dst, src_in, src, dst_idx, src_idx):
+        return (_move(dst_in, src_in, dst_idx, src_idx, axes),
+                _move(dst, src, dst_idx, src_idx, 0))
+
+    def finish(lane_in, s):
+        return jax.vmap(stepper.finish, in_axes=(*axes, 0))(*lane_in, s)
+
+    fns = [_xla.cpu_jit(f, mjx=mjx) for f in (init, step, move, finish)]
+    index = jax.ShapeDtypeStruct((width,), np.int32)
+
+    def build() -> tuple[Any, ...]:
+        lane_in, state = jax.eval_shape(init, *host_in)
+        return (fns[0].lower(*host_in).compile(),
+                fns[1].lower(lane_in, state, jax.ShapeDtypeStruct((width,), bool)).compile(),
+                fns[2].lower(lane_in, state, lane_in, state, index, index).compile(),
+                fns[3].lower(lane_in, state).compile())
+
+    def warm(c: Any) -> Any:
+        lane_in, s0 = c[0](*host_in)
+        s1, _ = c[1](lane_in, s0, np.ones(width, bool))
+        idx = np.arange(width, dtype=np.int32)
+        return c[2](lane_in, s0, lane_in, s1, idx, idx), c[3](lane_in, s1)
+
+    init_c, step_c, move_c, finish_c = eng._get("queue", build, *host_in, warm=warm)
 
     out: dict[str, Any] = {}
     times = np.zeros(m)
@@ -341,84 +433,84 @@ def _run_queue(eng, problems, stacked, items, keys, opts, width, mjx, on_done) -
     calls = 0
     t_start = time.perf_counter()
 
-    # Items initialised ahead, ``width`` at a time: host states, popped into lanes.
-    ready: list[tuple[int, Any]] = []  # (item, host state of one item)
+    def timed(fn, *args):
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(fn(*args))
+        return res, time.perf_counter() - t0
+
+    def indices(dst: np.ndarray, src: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = np.full(width, width, np.int32)
+        s = np.zeros(width, np.int32)
+        d[:dst.size], s[:src.size] = dst, src
+        return d, s
+
+    # The batch initialised ahead: its items (rows) and how many are used.
+    ready = {"items": np.zeros(0, np.int64), "used": 0, "in": None, "state": None}
     next_item = 0
 
     def init_more() -> None:
         nonlocal next_item
         which = np.arange(next_item, min(next_item + width, m))
-        next_item = which[-1] + 1
-        t0 = time.perf_counter()
-        st = jax.block_until_ready(init_c(*_lanes(problems, stacked, keys, items,
-                                                  _padded(which, width))))
-        times[which] += (time.perf_counter() - t0) / width
-        host = jax.tree.map(np.asarray, st)
-        ready.extend((int(i), jax.tree.map(lambda x, r=r: x[r], host))
-                     for r, i in enumerate(which))
-
-    stopped: list[tuple[int, Any]] = []  # (item, host state) waiting to be finished
-
-    def finish_some(final: bool) -> None:
-        nonlocal template
-        while len(stopped) >= width or (final and stopped):
-            batch, rest = stopped[:width], stopped[width:]
-            stopped[:] = rest
-            which = np.asarray([i for i, _ in batch])
-            pad = _padded(np.arange(which.size), width)
-            st = jax.tree.map(lambda *xs: np.stack(xs), *[batch[r][1] for r in pad])
-            t0 = time.perf_counter()
-            res = jax.block_until_ready(finish_c(*_lanes(problems, stacked, keys, items,
-                                                         which[pad]), st))
-            times[which] += (time.perf_counter() - t0) / width
-            part = jax.tree.map(lambda x, n=which.size: np.asarray(x)[:n], res)
-            template = part
-            _assign(out, part, which, m)
-            if on_done is not None:
-                on_done(which, part, times[which])
+        next_item = int(which[-1]) + 1
+        (ready["in"], ready["state"]), dt = timed(
+            init_c, *_lanes(problems, stacked, keys, items, _padded(which, width)))
+        times[which] += dt / width
+        ready["items"], ready["used"] = which, 0
 
     init_more()
+    lane_in, state = ready["in"], ready["state"]
     lane_item = np.full(width, -1, dtype=np.int64)
-    take = [ready.pop(0) for _ in range(min(width, len(ready)))]
-    lane_item[:len(take)] = [i for i, _ in take]
-    state = jax.tree.map(lambda *xs: np.stack(xs),
-                         *[take[min(r, len(take) - 1)][1] for r in range(width)])
-    lane_pos = np.where(lane_item >= 0, lane_item, lane_item[0])
-    lane_in = _lanes(problems, stacked, keys, items, lane_pos)
+    lane_item[:ready["items"].size] = ready["items"]
+    ready["used"] = ready["items"].size
+    # The buffer of stopped lanes: its items (slots) and their inputs and states.
+    buf = {"items": [], "in": lane_in, "state": state}
+
+    def flush() -> None:
+        nonlocal template
+        which = np.asarray(buf["items"], dtype=np.int64)
+        res, dt = timed(finish_c, buf["in"], buf["state"])
+        times[which] += dt / width
+        part = jax.tree.map(lambda x, n=which.size: np.asarray(x)[:n], res)
+        template = part
+        _assign(out, part, which, m)
+        buf["items"] = []
+        if on_done is not None:
+            on_done(which, part, times[which])
+
     while np.any(lane_item >= 0):
-        t0 = time.perf_counter()
-        state, running = step_c(*lane_in, state)
-        running = np.asarray(jax.block_until_ready(running))
-        dt = time.perf_counter() - t0
-        calls += 1
         active = lane_item >= 0
+        (state, running), dt = timed(step_c, lane_in, state, active)
+        running = np.asarray(running)
+        calls += 1
         times[lane_item[active]] += dt / width
         blocks[lane_item[active]] += 1
-        done = active & ~running
-        if not np.any(done):
-            continue
-        host = jax.tree.map(np.asarray, state)
-        lanes = np.flatnonzero(done)
-        stopped.extend((int(lane_item[r]), jax.tree.map(lambda x, r=r: x[r], host))
-                       for r in lanes)
-        lane_item[lanes] = -1
-        if next_item < m and len(ready) < lanes.size:
-            init_more()
-        fill = lanes[:len(ready)]
-        if fill.size:
-            fresh = [ready.pop(0) for _ in fill]
-            lane_item[fill] = [i for i, _ in fresh]
-            mask = np.zeros(width, bool)
-            mask[fill] = True
-            rows = np.zeros(width, dtype=np.int64)
-            rows[fill] = np.arange(fill.size)
-            fresh_tree = jax.tree.map(lambda *xs: np.stack(xs),
-                                      *[fresh[rows[r]][1] for r in range(width)])
-            state = refill_c(mask, fresh_tree, state)
-            lane_pos = np.where(lane_item >= 0, lane_item, np.max(lane_item))
-            lane_in = _lanes(problems, stacked, keys, items, lane_pos)
-        finish_some(final=False)
-    finish_some(final=True)
+        done = np.flatnonzero(active & ~running)
+        rest = done
+        while rest.size:  # into the buffer, finished whenever it is full
+            part, rest = rest[:width - len(buf["items"])], rest[width - len(buf["items"]):]
+            d, s = indices(len(buf["items"]) + np.arange(part.size), part)
+            (buf["in"], buf["state"]), dt = timed(move_c, buf["in"], buf["state"], lane_in,
+                                                  state, d, s)
+            times[lane_item[part]] += dt / part.size
+            buf["items"].extend(lane_item[part].tolist())
+            if len(buf["items"]) == width:
+                flush()
+        lane_item[done] = -1
+        free = done
+        while free.size and (ready["used"] < ready["items"].size or next_item < m):
+            if ready["used"] == ready["items"].size:
+                init_more()
+            n = min(free.size, ready["items"].size - ready["used"])
+            rows = ready["used"] + np.arange(n)
+            d, s = indices(free[:n], rows)
+            (lane_in, state), dt = timed(move_c, lane_in, state, ready["in"],
+                                         ready["state"], d, s)
+            lane_item[free[:n]] = ready["items"][rows]
+            times[ready["items"][rows]] += dt / n
+            ready["used"] += n
+            free = free[n:]
+    if buf["items"]:
+        flush()
     result = _unflatten(template, out)
     return ItemsResult(result, times, blocks, 0.0, time.perf_counter() - t_start,
                        calls, "queue", width)

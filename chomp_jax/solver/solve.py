@@ -362,6 +362,16 @@ class Loop(NamedTuple):
     """Whether the loop goes on (bool scalar): no valid seed yet, budget left, ..."""
     finish: Callable[[LoopState], Result]
     """The ``Result`` of a stopped loop (the best valid seed or the kept fallback)."""
+    begin: Callable[[LoopState], tuple[LoopState, jax.Array]]
+    """The block up to the global stage: ``(state, need)``, ``need`` a () bool saying
+    whether the global stage runs in this block (always False unless ``seeding="auto"``).
+    ``advance(s)`` is ``end(global_stage(s1) if need else s1)`` with ``s1, need =
+    begin(s)``."""
+    global_stage: Callable[[LoopState], LoopState]
+    """The global stage of ``seeding="auto"``: all seeds restart along a new global path
+    where one is found."""
+    end: Callable[[LoopState], LoopState]
+    """The block after the global stage (restarts of seeds stalled in collision)."""
 
 
 def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), *,
@@ -513,7 +523,9 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             history=s.history.at[it].set(jnp.where(accept, cost, jnp.nan)),
             key=key, stall=stall), None
 
-    def one_block(s: LoopState) -> LoopState:
+    def begin_block(s: LoopState) -> tuple[LoopState, jax.Array]:
+        # A block up to the global stage: the steps, the candidate's fine check, and
+        # whether the global stage runs (``need``, a () bool).
         s, _ = jax.lax.scan(one_iteration, s, s.block * check_every + jnp.arange(check_every))
         trajs = full(s.states.q)
         if polish_blocks:
@@ -557,8 +569,12 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                     s.attempts < GLOBAL_ATTEMPTS)
             if polish_blocks:
                 need = need & (s.first_block < 0)
-            s = _run_if(need, restart_globally, s)
-            check = s.check
+            return s, need
+        return s, jnp.zeros((), bool)
+
+    def end_block(s: LoopState) -> LoopState:
+        # The rest of a block, after the global stage: restarts of stalled seeds.
+        check = s.check
         if restarts:
             # Seeds that converged in collision start over from fresh random seeds.
             key, k_restart = jax.random.split(s.key)
@@ -571,6 +587,12 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                            done=s.done & ~stalled, key=key,
                            stall=jnp.where(stalled, 0, s.stall))
         return s
+
+    def one_block(s: LoopState) -> LoopState:
+        s, need = begin_block(s)
+        if seeding == "auto":
+            s = _run_if(need, restart_globally, s)
+        return end_block(s)
 
     def keep_going(s: LoopState) -> jax.Array:
         since = s.block - s.restart_block
@@ -675,7 +697,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             polished_blocks=polished.astype(jnp.int32),
         )
 
-    return Loop(init_state, one_block, keep_going, finish)
+    return Loop(init_state, one_block, keep_going, finish, begin_block, restart_globally,
+                end_block)
 
 
 class Stepper(NamedTuple):
@@ -696,6 +719,16 @@ class Stepper(NamedTuple):
     """``running(problem, planner, key, state, terms=()) -> bool`` scalar."""
     finish: Callable[..., Result]
     """``finish(problem, planner, key, state, terms=()) -> Result``."""
+    begin: Callable[..., tuple[LoopState, jax.Array]]
+    """``begin(problem, planner, key, state, terms=()) -> (state, need)``: a running
+    state's block up to the global stage (``Loop.begin``). For a running ``state``,
+    ``advance`` is ``end(global_stage(s1) if need else s1)`` with ``s1, need = begin(...)``:
+    a vmapped batch can run the global stage on the lanes that need it only."""
+    global_stage: Callable[..., LoopState]
+    """``global_stage(problem, planner, key, state, terms=()) -> LoopState``
+    (``Loop.global_stage``)."""
+    end: Callable[..., LoopState]
+    """``end(problem, planner, key, state, terms=()) -> LoopState`` (``Loop.end``)."""
 
 
 def solve_stepper(**options: Any) -> Stepper:
@@ -735,7 +768,16 @@ def solve_stepper(**options: Any) -> Stepper:
     def finish(problem, planner, key, state, terms=()):
         return loop(problem, planner, key, terms).finish(state)
 
-    return Stepper(init, advance, running, finish)
+    def begin(problem, planner, key, state, terms=()):
+        return loop(problem, planner, key, terms).begin(state)
+
+    def global_stage(problem, planner, key, state, terms=()):
+        return loop(problem, planner, key, terms).global_stage(state)
+
+    def end(problem, planner, key, state, terms=()):
+        return loop(problem, planner, key, terms).end(state)
+
+    return Stepper(init, advance, running, finish, begin, global_stage, end)
 
 
 def plan_context(problem: Any, planner: Planner, num_waypoints: int,
