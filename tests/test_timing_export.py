@@ -1,5 +1,6 @@
 """chomp_jax.timing.export: MoveIt YAML, CSV and npz files read back equal the trajectory."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import yaml
@@ -16,6 +17,8 @@ from chomp_jax.timing import (
 )
 
 NAMES = ("a", "b", "c")
+# One compiled call (op-by-op dispatch of the TOPP loops costs far more than a compile).
+TP = jax.jit(time_parameterize, static_argnames=("dt", "max_duration"))
 
 
 def timed():
@@ -23,7 +26,7 @@ def timed():
     wp = (1 - s) * np.array([0.0, 1.0, -0.5]) + s * np.array([1.0, -0.5, 0.5])
     wp = wp + 0.2 * np.sin(np.pi * s)
     lim = joint_limits([1.0, 1.5, 2.0], [5.0, 4.0, 3.0], [100.0, 100.0, 100.0], NAMES)
-    tr = time_parameterize(jnp.asarray(wp), lim, 0.01, max_duration=5.0)
+    tr = TP(jnp.asarray(wp), lim, dt=0.01, max_duration=5.0)
     assert bool(tr.ok) and 10 < int(tr.length) < 500
     return tr
 
