@@ -107,15 +107,15 @@ def test_resample_path_keeps_the_corners(num_waypoints):
 
 def test_solve_with_global_seeds_enters_the_ring():
     problem = ring_problem()
+    # Each seeding mode with one planner (each pair is its own compile; the seeds do not
+    # depend on the planner): "auto" (the default) with CHOMP, "graph" with STOMP, which
+    # takes the same seeds.
     opts = dict(num_waypoints=32, num_seeds=4)
-    for seeding in ("graph", "auto"):
-        res = cj.jit_solve(seeding=seeding, **opts)(problem, cj.Chomp(), jax.random.key(1))
+    for seeding, planner in (("auto", cj.Chomp()), ("graph", cj.Stomp())):
+        res = cj.jit_solve(seeding=seeding, **opts)(problem, planner, jax.random.key(1))
         assert cj.status_name(res.status) == "success", (seeding, res.status_names())
         assert bool(res.global_seeded), seeding
         assert np_path_clearance(res.trajectory, problem) >= 0.0
-    # STOMP takes the same seeds.
-    res = cj.jit_solve(seeding="graph", **opts)(problem, cj.Stomp(), jax.random.key(1))
-    assert bool(res.success) and np_path_clearance(res.trajectory, problem) >= 0.0
 
 
 def test_local_seeding_never_runs_the_global_stage():
