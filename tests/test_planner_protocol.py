@@ -2,7 +2,6 @@
 library, runs through ``solve`` unchanged; statuses are one enumeration; backends are
 objects chosen once."""
 
-from functools import partial
 from typing import ClassVar, NamedTuple
 
 import jax
@@ -56,10 +55,14 @@ class GradientDescent(cj.Planner):
         return GDState(q, cost), cost
 
 
+# One compiled solve for both tests below: the loop with the local seeds only (the global
+# stage is planner-independent, tests/test_global_seeding.py runs it with CHOMP and STOMP).
+SOLVE = cj.jit_solve(num_waypoints=24, num_seeds=2, seeding="local")
+
+
 def test_a_planner_defined_outside_the_library_runs_through_solve():
     problem = seed_point2d(jnp.float64)
-    solve = cj.jit_solve(num_waypoints=24, num_seeds=4)
-    res = solve(problem, GradientDescent(), jax.random.key(0))
+    res = SOLVE(problem, GradientDescent(), jax.random.key(0))
     assert cj.status_name(res.status) == "success", res.status_names()
     assert bool(res.success) and float(res.min_distance) >= 0.0
     traj = np.asarray(res.trajectory)
@@ -74,11 +77,10 @@ def test_a_planner_defined_outside_the_library_runs_through_solve():
 def test_its_traced_fields_sweep_in_one_vmap():
     problem = seed_point2d(jnp.float64)
     grid, axes, combos = cj.hyper_grid(GradientDescent(), step_size=[0.02, 0.05, 0.1])
-    solve = jax.jit(partial(cj.solve, num_waypoints=24, num_seeds=2))
-    out = jax.vmap(solve, in_axes=(None, axes, None))(problem, grid, jax.random.key(1))
+    out = jax.vmap(SOLVE, in_axes=(None, axes, None))(problem, grid, jax.random.key(1))
     assert out.trajectory.shape == (3, 24, 2)
     for i, c in enumerate(combos):  # each member equals its own unbatched solve
-        one = solve(problem, GradientDescent(step_size=c["step_size"]), jax.random.key(1))
+        one = SOLVE(problem, GradientDescent(step_size=c["step_size"]), jax.random.key(1))
         np.testing.assert_allclose(out.trajectory[i], one.trajectory, rtol=0, atol=1e-12)
 
 
