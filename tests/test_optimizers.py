@@ -204,8 +204,11 @@ def collision_indicator(problem, traj):
 
 
 BOOL_T, BOOL_SEEDS = 24, 4
+# STOMP's own search from the local seeds: the global seeding stage (seeding="auto", the
+# default; tests/test_global_seeding.py) would restart stuck seeds along a free path.
 stomp_bool = jax.jit(
-    partial(solve, num_waypoints=BOOL_T, num_seeds=BOOL_SEEDS, cost_fn=collision_indicator)
+    partial(solve, num_waypoints=BOOL_T, num_seeds=BOOL_SEEDS, cost_fn=collision_indicator,
+            seeding="local")
 )
 
 
@@ -273,7 +276,8 @@ def test_stomp_plateau_cost_does_not_end_stalled_in_collision():
     collision, and without restarts 7 of these 8 runs stopped "in_collision" after 2-4
     iterations. Stalled seeds must keep searching (solve restarts them)."""
     stomp_one = jax.jit(
-        partial(solve, num_waypoints=BOOL_T, num_seeds=1, cost_fn=weighted_collision_indicator)
+        partial(solve, num_waypoints=BOOL_T, num_seeds=1, cost_fn=weighted_collision_indicator,
+                seeding="local")
     )
     problem = seed_point2d()
     outcomes = []
