@@ -33,7 +33,7 @@ def _point_clearance(traj):
     return float(np.min(np.linalg.norm(_spline(traj), axis=1) - 0.5))
 
 
-SOLVE = jax.jit(partial(cj.solve, **OPTIONS))
+SOLVE = jax.jit(partial(cj.solve, **OPTIONS, polish_blocks=0))  # stops at the first valid
 SOLVE_POLISHED = jax.jit(partial(cj.solve, **OPTIONS, polish_blocks=POLISH))
 PLANNERS = {
     # Polishing gains: the first valid seed is far from converged.
@@ -78,7 +78,7 @@ def test_polish_stepper_equals_solve_and_skips_invalid_candidates():
     # best valid trajectory all the same, and equals solve's.
     problem, planner, key = seed_point2d(), PLANNERS["drifts"], jax.random.PRNGKey(0)
     stepper = cj.solve_stepper(**OPTIONS, polish_blocks=POLISH)
-    init, advance, running, finish = (jax.jit(f) for f in stepper)
+    init, advance, running, finish = (jax.jit(f) for f in stepper[:4])
     state = init(problem, planner, key)
     invalid_after_first = 0
     while bool(running(problem, planner, key, state)):
@@ -124,6 +124,14 @@ def test_polish_blocks_config_key(tmp_path):
     assert load_config(str(tmp_path / "d.yaml")).polish_blocks == 3
     path.write_text("problems: {kind: seed_point2d}\n")
     assert load_config(str(path)).polish_blocks == POLISH_BLOCKS
+    # One default everywhere: the library's solve, its stepper and a run's config (>= 1: a
+    # default solve polishes its first valid trajectory).
+    import inspect
+
+    from chomp_jax.solver.solve import build_loop
+    assert POLISH_BLOCKS >= 1
+    for fn in (cj.solve, build_loop):
+        assert inspect.signature(fn).parameters["polish_blocks"].default == POLISH_BLOCKS
     assert "| `polish_blocks` | int |" in schema_doc()
     for bad in ("polish_blocks: -1\n", "polish_blocks: 1.5\n",
                 "solve_options: {polish_blocks: 2}\n"):

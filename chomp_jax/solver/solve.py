@@ -89,6 +89,14 @@ GLOBAL_ATTEMPTS = 3
 ``GLOBAL_MARGIN``, the last without. On arms with many joints a search that failed once
 rarely succeeds on a later try, and each costs blocks."""
 
+GLOBAL_GUIDED = True
+"""``seeding="auto"``'s searches start from the free ends of the candidate seed
+(``rrt_connect(guide=...)``): its points up to its first blocked segment seed the start
+tree, those back from the goal to its last blocked segment the goal tree. The optimizer
+often clears all of a path but one stretch (on the MotionBenchMaker Baxter shelves, the
+approach to a goal about a centimetre from a board), which a search from the endpoints alone
+rarely bridges within its budget on an arm of many joints."""
+
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
 ``rrt.MAX_ITERATIONS``): the first one runs after ``AUTO_FIRST_BLOCK`` blocks, when the
@@ -100,14 +108,14 @@ GLOBAL_POLISH_BLOCKS = 3
 ends the solve: the first valid candidate still has the global path's corners, so it is
 kept (``LoopState.fallback``) and smoothed further; the last valid one is returned."""
 
-POLISH_BLOCKS = 0
+POLISH_BLOCKS = 1
 """Default ``solve(..., polish_blocks=...)``: blocks of polishing after the first valid
 trajectory (0: the first valid trajectory ends the solve). The first valid seed has just left
-collision and is far from converged: a block or two of the objective with the clearance
-halved (``polish_clearance_scale``) shortens and straightens it, most of what more blocks
-give, for the time of those blocks (``experiments/motion_time.py`` measures it). Off by
-default for now: ``polish_blocks=2`` is the measured choice for motion time, at a multiple
-of the time to a valid trajectory."""
+collision and is far from converged: a block of the objective with the clearance halved
+(``polish_clearance_scale``) shortens and straightens it, most of what more blocks give, for
+the time of that block (``experiments/motion_time.py`` and ``experiments/timing_mbm.py
+--results`` measure it; ``benchmarks/README.md`` and the README have the figures). Pass
+``polish_blocks=0`` for the fastest time to a valid trajectory."""
 
 GLOBAL_BLOCKS = 5
 """Most blocks the optimizer gets after a restart along a global path whose own waypoints
@@ -311,7 +319,7 @@ def solve(
         ``Result.first_valid_cost`` / ``first_valid_trajectory`` /
         ``first_valid_duration`` describe the first valid trajectory,
         ``Result.polished_blocks`` counts the blocks run after it. 0: the first valid
-        trajectory ends the solve.
+        trajectory ends the solve. Default ``POLISH_BLOCKS``.
       num_goals: static; a pose goal is planned to this many IK solutions (at most).
       goal_strategy: static, for a goal set or a pose goal: ``"sequential"`` (default) plans
         to the goals one by one, nearest the start first, until one succeeds;
@@ -430,14 +438,15 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     k_global = jax.random.fold_in(key, 0x676C6F62)
 
     def global_seeds(attempt: jax.Array, budget: Any = MAX_ITERATIONS,
-                     margin: Any = GLOBAL_MARGIN
+                     margin: Any = GLOBAL_MARGIN, guide: jax.Array | None = None
                      ) -> tuple[jax.Array, jax.Array, jax.Array, Check]:
         # Seeds along a global path; the path's own waypoints (corners kept, so free when
-        # the path is) are checked and kept as the fallback result.
+        # the path is) are checked and kept as the fallback result. ``guide``: a trajectory
+        # whose free ends the search's trees start from (``rrt_connect(guide=...)``).
         k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
         found: GlobalPath = rrt_connect(problem, k_rrt,
                                         GLOBAL_RESOLUTION_FACTOR * check_resolution,
-                                        max_iterations=budget, margin=margin)
+                                        max_iterations=budget, margin=margin, guide=guide)
         # Interior waypoints into the limits (an endpoint may lie up to
         # ENDPOINT_LIMIT_TOLERANCE outside them; the check validates what is returned).
         traj = resample_path(found.path, num_waypoints)
@@ -493,8 +502,13 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         first = s.attempts == 0
         budget = jnp.where(first, GLOBAL_FIRST_ITERATIONS, MAX_ITERATIONS)
         last = s.attempts == GLOBAL_ATTEMPTS - 1
+        # The search starts from the free ends of the candidate (the seed of best clearance
+        # at its waypoints): the optimizer often clears all but one stretch of the path
+        # (the approach to a goal in a narrow space), which the search then bridges.
         found, along, traj, check = global_seeds(s.block, budget,
-                                                 jnp.where(last, 0.0, GLOBAL_MARGIN))
+                                                 jnp.where(last, 0.0, GLOBAL_MARGIN),
+                                                 full(s.states.q)[s.candidate]
+                                                 if GLOBAL_GUIDED else None)
         s = s._replace(attempts=s.attempts + 1)
         fresh = s._replace(
             states=init(along), done=jnp.zeros(num_seeds, bool),
