@@ -86,17 +86,19 @@ def check_panda_terms(ns):
 
 
 def check_gradient(ns):
-    # The implicit gradient against central finite differences of re-solves.
-    import jax
+    # The implicit gradient against central finite differences of re-solves: the values of
+    # the block's own compiled grad_fn (the same function `highest`; no further compile).
+    def highest(a, b):
+        (value, _), _ = ns["grad_fn"](a, b)
+        return float(value)
 
-    highest = jax.jit(lambda a, b: ns["highest"](a, b)[0])  # one compile for the 4 solves
     grads = ns["grads"]
     assert bool(ns["meaningful"])
     for i, (x, h) in enumerate(((0.0, 1e-2), (1000.0, 10.0))):
         args = [0.0, 1000.0]
         plus, minus = list(args), list(args)
         plus[i], minus[i] = x + h, x - h
-        fd = (float(highest(*plus)) - float(highest(*minus))) / (2 * h)
+        fd = (highest(*plus) - highest(*minus)) / (2 * h)
         assert float(grads[i]) == pytest.approx(fd, rel=2e-3, abs=1e-7), (i, grads[i], fd)
     assert float(grads[0]) > 0.5  # moving the disc up lifts the path
 
