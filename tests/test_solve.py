@@ -445,8 +445,7 @@ def test_overflow_during_chomp_ends_nonfinite():
     loop (every seed is the straight line, so none is valid before the first step)."""
     planner = Chomp(step_size=1e300, max_update=1e300, seed_noise=0.0)
     validate_inputs(straight_seed_problem(), planner, T, S)
-    local = jax.jit(partial(solve, num_waypoints=T, num_seeds=S, seeding="local"))
-    res = local(straight_seed_problem(), planner, jax.random.PRNGKey(0))
+    res = solve_jit(straight_seed_problem(), planner, jax.random.PRNGKey(0))
     assert not bool(res.success)
     assert status_name(res.status) == "nonfinite", status_name(res.status)
     # With the global stage (the default), the global path's own waypoints may come back,
