@@ -99,6 +99,8 @@ def main() -> None:
         metavar=("NAME", "JSON"),
         help="a variant: name and overrides",
     )
+    ap.add_argument("--only", nargs="*", default=None, metavar="NNNN",
+                    help="only these problem numbers (within --first/--limit)")
     ap.add_argument("--no-base", action="store_true", help="leave out the current defaults")
     ap.add_argument("--out", default=None, help="JSON file with per-problem rows")
     args = ap.parse_args()
@@ -136,6 +138,8 @@ def main() -> None:
                     jax.block_until_ready(fns[name](prob0, planners[name], keys[0]))
                     compile_s[name] = time.perf_counter() - t0
         for i, pname in enumerate(ps.names):
+            if args.only is not None and pname.split("/")[-1] not in args.only:
+                continue
             prob = ps.take(i)
             for name, ov in variants:
                 # Patched around every call: a scene with other obstacle counts traces again.

@@ -83,6 +83,19 @@ def _free(problem: Any, q: jax.Array, margin: Any = 0.0, ramp: float = MARGIN_RA
     return (world_min >= need) & (self_min >= 0.0)
 
 
+def free_prefix(problem: Any, a: jax.Array, b: jax.Array, num_points: int,
+                margin: Any = 0.0) -> jax.Array:
+    """(B,) int32 leading free points of the straight segments a → b (B, dof).
+
+    The segments are checked at t = 1/num_points … 1 (``segments_free``); the count k says
+    that the part a → a + (k / num_points)(b − a) is free (``num_points``: all of it).
+    """
+    t = (jnp.arange(num_points, dtype=a.dtype) + 1.0) / num_points
+    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (B, M, dof)
+    free = _free(problem, pts.reshape(-1, a.shape[-1]), margin).reshape(pts.shape[:2])
+    return jnp.sum(jnp.cumprod(free.astype(jnp.int32), axis=1), axis=1).astype(jnp.int32)
+
+
 def segments_free(problem: Any, a: jax.Array, b: jax.Array, num_points: int,
                   margin: Any = 0.0) -> jax.Array:
     """(B,) straight segments a → b (B, dof) free at ``num_points`` points each (end included).
@@ -91,10 +104,7 @@ def segments_free(problem: Any, a: jax.Array, b: jax.Array, num_points: int,
     more than ``max|b − a| / num_points`` between checked configurations. ``margin``: the
     world clearance ``_free`` asks for.
     """
-    t = (jnp.arange(num_points, dtype=a.dtype) + 1.0) / num_points
-    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (B, M, dof)
-    free = _free(problem, pts.reshape(-1, a.shape[-1]), margin)
-    return jnp.all(free.reshape(pts.shape[:2]), axis=1)
+    return free_prefix(problem, a, b, num_points, margin) == num_points
 
 
 def _limits(problem: Any) -> tuple[jax.Array, jax.Array]:
@@ -124,7 +134,9 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
                 connect_span: float = 1.5, num_connect: int = 4,
                 max_iterations: int | jax.Array = MAX_ITERATIONS,
                 max_depth: int = 48, num_shortcuts: int = 32,
-                margin: Any = 0.0) -> GlobalPath:
+                margin: Any = 0.0, extend_prefix: bool = True,
+                connect_grow: bool = True, min_points: int = 1,
+                guide: jax.Array | None = None) -> GlobalPath:
     """A collision-free path from start to goal by a batched bidirectional RRT.
 
     Args:
@@ -147,6 +159,18 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         the endpoints over 0.5 rad (or m) of joint motion (``_free``); 0: collision-free
         only. A margin leaves room for the spline through the path's waypoints, which
         rounds its corners.
+      extend_prefix: static; an extension whose segment is blocked keeps its free part
+        (at least ``min_points`` of its checked points) instead of being dropped, so a
+        tree rooted close to an obstacle grows by short steps.
+      connect_grow: static; the connecting segments (from the other tree's nearest nodes
+        toward the ``num_connect`` new nodes closest to it, at most ``connect_span`` long)
+        add their free parts to the other tree (RRT-Connect's CONNECT) instead of only
+        testing whether the trees can be joined.
+      min_points: static fewest free check points a kept partial extension spans.
+      guide: optional (T, dof) path from start to goal (a trajectory the optimizer could
+        not clear): the start tree begins with its points up to its first blocked segment
+        and the goal tree with its points back to its last one (``_guided_trees``), so the
+        search only has to bridge the blocked part. The longest traced branch grows by T.
 
     Returns:
       ``GlobalPath`` with ``2 * max_depth`` path points.
@@ -159,8 +183,14 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
     n_con = _points(connect_span, resolution)
     roots = jnp.stack([problem.start, problem.goal])
     nodes0 = jnp.broadcast_to(roots[:, None, :], (2, capacity, dof)).astype(dtype)
-    state0 = _Trees(nodes0, jnp.zeros((2, capacity), jnp.int32), jnp.ones((2,), jnp.int32),
-                    jnp.asarray(False), jnp.zeros((2,), jnp.int32), jnp.asarray(0), key)
+    parent0 = jnp.zeros((2, capacity), jnp.int32)
+    count0 = jnp.ones((2,), jnp.int32)
+    if guide is not None:
+        nodes0, parent0, count0 = _guided_trees(problem, guide, nodes0, parent0, n_con,
+                                                connect_span, margin)
+        max_depth = max_depth + guide.shape[0]
+    state0 = _Trees(nodes0, parent0, count0, jnp.asarray(False), jnp.zeros((2,), jnp.int32),
+                    jnp.asarray(0), key)
     slot = jnp.arange(capacity)
 
     def nearest(tree_nodes, count, x):
@@ -186,7 +216,15 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         delta = target - base
         span = jnp.max(jnp.abs(delta), axis=-1, keepdims=True)
         new = base + delta * jnp.minimum(1.0, step / jnp.maximum(span, 1e-12))
-        ok = segments_free(problem, base, new, n_ext, margin) & (span[:, 0] > 1e-9)
+        if extend_prefix:
+            # Extend as far as the segment is free (RRT-Connect's "extend until blocked"):
+            # a tree rooted close to an obstacle (a goal inside a shelf) still grows by
+            # short steps where every full step collides.
+            k = free_prefix(problem, base, new, n_ext, margin)
+            new = base + (k.astype(dtype) / n_ext)[:, None] * (new - base)
+            ok = (k >= min_points) & (span[:, 0] > 1e-9)
+        else:
+            ok = segments_free(problem, base, new, n_ext, margin) & (span[:, 0] > 1e-9)
         rank = jnp.cumsum(ok) - 1
         pos = jnp.where(ok & (count + rank < capacity), count + rank, capacity)
         tree_nodes = tree_nodes.at[pos].set(new, mode="drop")
@@ -205,14 +243,40 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         other_near = nearest(other_nodes, other_count, cand_x)
         other_x = other_nodes[other_near]
         gap = jnp.max(jnp.abs(other_x - cand_x), axis=-1)
-        usable = (cand_pos < capacity) & (gap <= connect_span)
-        _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
-        free = segments_free(problem, cand_x[pick], other_x[pick], n_con, margin) & usable[pick]
+        if not connect_grow:
+            usable = (cand_pos < capacity) & (gap <= connect_span)
+            _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
+            free = (segments_free(problem, cand_x[pick], other_x[pick], n_con, margin)
+                    & usable[pick])
+            o_nodes, o_parent, o_count = other_nodes, s.parent[1 - t], other_count
+        else:
+            # RRT-Connect's CONNECT: the other tree's nearest nodes step toward the closest
+            # new nodes, by at most connect_span, as far as the segment is free; a step that
+            # reaches its new node joins the trees, the others become nodes of the other tree.
+            usable = cand_pos < capacity
+            _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
+            a, g = other_x[pick], gap[pick]
+            end = a + (cand_x[pick] - a) * jnp.minimum(
+                1.0, connect_span / jnp.maximum(g, 1e-12))[:, None]
+            k = free_prefix(problem, a, end, n_con, margin)
+            free = (k == n_con) & (g <= connect_span) & usable[pick]
+            grow = ~free & usable[pick] & (k >= min_points) & (g > 1e-9)
+            rank = jnp.cumsum(grow) - 1
+            pos = jnp.where(grow & (other_count + rank < capacity), other_count + rank,
+                            capacity)
+            o_nodes = other_nodes.at[pos].set(a + (k.astype(dtype) / n_con)[:, None] * (end - a),
+                                              mode="drop")
+            o_parent = s.parent[1 - t].at[pos].set(other_near[pick].astype(jnp.int32),
+                                                   mode="drop")
+            o_count = jnp.minimum(other_count + jnp.sum(grow), capacity).astype(jnp.int32)
         hit = jnp.any(free)
         c_best = pick[jnp.argmax(free)]
         own, oth = cand_pos[c_best], other_near[c_best]
         link = jnp.where(t == 0, jnp.stack([own, oth]), jnp.stack([oth, own]))
-        return _Trees(s.nodes.at[t].set(n), s.parent.at[t].set(p), s.count.at[t].set(c), hit,
+        nodes = s.nodes.at[t].set(n).at[1 - t].set(o_nodes)
+        parent = s.parent.at[t].set(p).at[1 - t].set(o_parent)
+        count = s.count.at[t].set(c).at[1 - t].set(o_count)
+        return _Trees(nodes, parent, count, hit,
                       jnp.where(hit, link, s.link).astype(jnp.int32), s.it + 1, key)
 
     s = jax.lax.while_loop(lambda s: ~s.found & (s.it < max_iterations), one_iteration,
@@ -225,6 +289,40 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
     path = jnp.where(found, shortcut(problem, path, jax.random.fold_in(key, 1), resolution,
                                      num_shortcuts, n_con, margin), path)
     return GlobalPath(found, path, s.it, s.count)
+
+
+def _guided_trees(problem: Any, guide: jax.Array, nodes: jax.Array, parent: jax.Array,
+                  num_points: int, connect_span: float, margin: Any
+                  ) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Both trees started with the free ends of a guide path (T, dof) from start to goal.
+
+    The start tree holds the guide's points up to its first blocked segment, the goal tree
+    its points back from the goal to its last blocked one, each a chain (a point's parent
+    is its predecessor toward the root); segments longer than ``connect_span`` (max joint)
+    count as blocked, so every kept segment was checked at ``connect_span / num_points``.
+    Slots past a tree's count hold guide points that the search overwrites.
+    """
+    inner = guide[1:-1].astype(nodes.dtype)
+    n_in = inner.shape[0]
+    if n_in + 1 > nodes.shape[1]:
+        raise ValueError(f"guide of {guide.shape[0]} points does not fit a tree of "
+                         f"{nodes.shape[1]} nodes")
+    a, b = guide[:-1], guide[1:]
+    span = jnp.max(jnp.abs(b - a), axis=-1)
+    # Each segment at t = 0, 1/num_points, …, 1: both of its ends are checked.
+    t = jnp.arange(num_points + 1, dtype=guide.dtype) / num_points
+    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
+    free = _free(problem, pts.reshape(-1, guide.shape[-1]), margin).reshape(pts.shape[:2])
+    ok = jnp.all(free, axis=1) & (span <= connect_span)
+    # Leading free segments from the start, trailing ones from the goal (interior points
+    # only: the far root belongs to the other tree).
+    k0 = jnp.sum(jnp.cumprod(ok[:-1].astype(jnp.int32)))
+    k1 = jnp.sum(jnp.cumprod(ok[::-1][:-1].astype(jnp.int32)))
+    chain = jnp.arange(n_in, dtype=jnp.int32)  # slot i + 1's parent is slot i
+    nodes = nodes.at[0, 1:1 + n_in].set(inner).at[1, 1:1 + n_in].set(inner[::-1])
+    parent = parent.at[:, 1:1 + n_in].set(jnp.stack([chain, chain]))
+    count = (1 + jnp.stack([k0, k1])).astype(jnp.int32)
+    return nodes, parent, count
 
 
 def _points(span: float, resolution: Any) -> int:
