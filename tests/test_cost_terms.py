@@ -100,7 +100,7 @@ def test_objective_and_chomp_gradient_with_terms_match_numpy_and_finite_differen
     # What CHOMP differentiates (Chomp.step: value_and_grad of the objective) against
     # central finite differences of the objective.
     fn = jax.jit(lambda x: planner.objective(ctx, x))
-    grad = np.asarray(jax.grad(lambda x: planner.objective(ctx, x))(q))
+    grad = np.asarray(jax.jit(jax.grad(lambda x: planner.objective(ctx, x)))(q))
     h = 1e-6
     fd = np.zeros_like(grad)
     for idx in np.ndindex(*q.shape):
@@ -108,7 +108,7 @@ def test_objective_and_chomp_gradient_with_terms_match_numpy_and_finite_differen
         fd[idx] = (fn(q + e) - fn(q - e)) / (2 * h)
     np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-6)
     # And the terms change the step: the gradient differs from the built-in one.
-    grad0 = np.asarray(jax.grad(lambda x: planner.objective(base, x))(q))
+    grad0 = np.asarray(jax.jit(jax.grad(lambda x: planner.objective(base, x)))(q))
     assert np.max(np.abs(grad - grad0)) > 1.0
 
 
