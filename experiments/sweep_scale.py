@@ -2,30 +2,30 @@
 
 Runs ``chomp-jax sweep configs/sweep_mbm_panda.yaml`` (CHOMP, step size x obstacle weight x
 clearance) on the problems of the chosen scenes (default box, bookshelf_small, table_pick:
-300 problems, 299 feasible) and prints the best 10 combinations. Then the same sweep, or
-the first ``--throughput-limit`` problems per scene of it, on every mode, each a
-``chomp-jax sweep`` process of its own:
+300 problems, 299 feasible) and prints the best 10 combinations; its folder is a resumable
+sweep folder (run the script again and it continues where it stopped).
 
-- ``queue``: in-process, vmapped lanes refilled as items stop (the default engine);
+Then the throughput table, in this one process, on the first ``--throughput-limit``
+problems per scene: every mode solves the same (combination, problem) items, interleaved
+round by round (queue, vmap, loop, local, ray, queue, ...), so that the modes share the
+machine's load:
+
+- ``queue``: in-process, vmapped lanes refilled as items stop;
 - ``vmap``: in-process, one vmapped solve per chunk of items (no refilling);
 - ``loop``: in-process, a Python loop over one compiled solve;
-- ``local``: ``--executor local --workers N`` (``--worker-engine``, default loop);
-- ``ray``: ``--executor ray --workers N`` on a local Ray cluster (likewise).
+- ``local``: ``--workers N`` processes (``--worker-engine``, default loop);
+- ``ray``: ``--workers N`` actors on a local Ray cluster (likewise);
+- ``queue@W``: the queue at W lanes (``--widths``).
 
-Throughput is problem·combinations per second of the solving session's wall time (worker
-start, problem loading and compiles included: what a user waits for), and, for the
-in-process modes, after compilation too. Every mode's folder is a resumable sweep folder:
-run the script again with the same arguments and it continues each mode where it stopped
-(``--resume``; a finished mode is only read back). The persistent compilation cache is on
-(``$CHOMP_JAX_CACHE_DIR``), as for any ``chomp-jax`` command.
+Round 0 starts the workers and compiles; throughput is items per second of the median
+later round, with its ratio to the loop, and whether every item's (success, iterations,
+status) equals the loop's.
 
   python experiments/sweep_scale.py --out runs/sweep_scale                  # full
-  python experiments/sweep_scale.py --limit 20 --grid-size 4,2,2 \\
-      --throughput-limit 5 --out runs/sweep_scale_small                     # reduced
-  python experiments/sweep_scale.py --grid-size 4,2,2 --throughput-limit 2 --interleave 2
-
-``--interleave ROUNDS`` times the three in-process engines on the same items in one process,
-alternating (queue, vmap, loop, queue, ...), so that their figures share the machine's load.
+  python experiments/sweep_scale.py --limit 5 --grid-size 4,2,2 \\
+      --throughput-limit 2 --out runs/sweep_scale_small                     # reduced
+  python experiments/sweep_scale.py --throughput-only --grid-size 4,2,2 --throughput-limit 2
+  python experiments/sweep_scale.py --config configs/sweep_point2d.yaml --widths 1,4
 """
 
 from __future__ import annotations
@@ -87,126 +87,150 @@ def sweep(mode: str, folder: str, common: list[str], workers: int, log,
         return json.load(fh)
 
 
-def interleaved(config: str, common: list[str], limit: int | None, rounds: int,
-                width: int) -> None:
-    """The three in-process engines on the same items, in one process, A B C A B C ...
+def _tasks(combos: list[dict], items: list[tuple[int, int]], width: int,
+           size: int) -> list[tuple[int, dict]]:
+    """``SweepWorker`` payloads of ``size`` items each (one static combination)."""
+    tasks = []
+    for s in range(0, len(items), size):
+        part = items[s:s + size]
+        used = sorted({c for c, _ in part})
+        remap = {c: i for i, c in enumerate(used)}
+        tasks.append((len(tasks), {"static": {}, "width": width,
+                                   "combos": [(c, dict(combos[c])) for c in used],
+                                   "items": [(remap[c], j) for c, j in part]}))
+    return tasks
 
-    Each engine is compiled (and warmed) once; every round solves every item once per
-    engine; throughput is items / wall time of the engine's run (no compile).
+
+def throughput(config: str, sets: list[str], limit: int | None, modes: list[str],
+               rounds: int, width: int, workers: int, worker_engine: str,
+               widths: list[int]) -> None:
+    """Every mode on the same items in this one process, interleaved round by round.
+
+    Modes: ``queue`` / ``vmap`` / ``loop`` (in-process ``SweepWorker`` engines), ``queue@W``
+    (the queue at W lanes, ``widths``), ``local`` (``workers`` processes) and ``ray``
+    (``workers`` actors on a local cluster), the last two with ``worker_engine``. Tasks are
+    cut as ``chomp-jax sweep`` cuts them (4 x the lanes; for local/ray at most a quarter of
+    a worker's share). Round 0 starts the workers and compiles (its wall time is the
+    "first round" column); every later round solves every item once per mode, A B C A B C,
+    so that the modes share the machine's load. Throughput: items / median round wall.
     """
+    from functools import partial
+
     import jax
     import numpy as np
 
-    from chomp_jax import runtime
-    from chomp_jax.app.commands import build_problems, solve_kwargs
-    from chomp_jax.app.config import build_planner, load_config
-    from chomp_jax.app.sweep import SweepWorker
-    from chomp_jax.runtime.queue import Engine
+    from chomp_jax.app.commands import build_problems
+    from chomp_jax.app.config import load_config
+    from chomp_jax.app.sweep import SweepWorker, split_static
+    from chomp_jax.runtime import executors
 
-    sets = []
-    for i in range(0, len(common), 2):
-        sets.append(common[i + 1])
-    sets.append("problems.limit=" + ("null" if limit is None else str(limit)))
+    sets = [*sets, "problems.limit=" + ("null" if limit is None else str(limit))]
     cfg = load_config(config, sets)
-    keys_swept, combos = cfg.sweep.combinations()
+    _, combos = cfg.sweep.combinations()
+    if any(split_static(cfg, c)[0] for c in combos):
+        raise SystemExit("the throughput run needs a grid of traced parameters only")
     with jax.enable_x64(cfg.x64):
         problems = build_problems(cfg)
-        spec = SweepWorker(cfg, problems).spec
-        keys = runtime.problem_keys(cfg.seed, len(problems))
-        pc = cfg.planner(cfg.sweep.planner)
-        planners = [build_planner(type(pc)(pc.name, pc.label, {**pc.params, **c}))
-                    for c in combos]
-        items = np.array([(c, j) for c in range(len(combos)) for j in range(len(problems))])
-        engines = {e: Engine(solve_kwargs(cfg, spec), engine=e, width=width)
-                   for e in ("queue", "vmap", "loop")}
-        walls = {e: [] for e in engines}
-        for r in range(rounds + 1):  # round 0 compiles and warms
-            for name, eng in engines.items():
+    items = [(c, j) for c in range(len(combos)) for j in range(len(problems))]
+    width = max(1, min(width, len(items)))
+    spread = max(1, -(-len(items) // (4 * workers)))
+
+    def mode_cfg(engine: str):
+        return load_config(config, [*sets, f"sweep.engine={engine}"])
+
+    inproc = {e: SweepWorker(mode_cfg(e), problems) for e in ("queue", "vmap", "loop")
+              if e in modes or (e == "queue" and widths)}
+    runs: dict[str, tuple] = {}  # mode -> (executor, tasks, engine, lanes)
+    for mode in modes:
+        if mode in inproc:
+            runs[mode] = (executors.InProcessExecutor(lambda w=inproc[mode]: w),
+                          _tasks(combos, items, width, 4 * width), mode, width)
+        elif mode in ("local", "ray"):
+            runs[mode] = (executors.make_executor(
+                mode, partial(SweepWorker, mode_cfg(worker_engine)), workers=workers),
+                _tasks(combos, items, width, min(4 * width, spread)), worker_engine, width)
+        else:
+            raise SystemExit(f"unknown mode {mode!r}")
+    for w in widths:
+        runs[f"queue@{w}"] = (executors.InProcessExecutor(lambda: inproc["queue"]),
+                              _tasks(combos, items, w, 4 * w), "queue", w)
+    walls: dict[str, list[float]] = {m: [] for m in runs}
+    outcome: dict[str, dict] = {}
+    lane_use: dict[str, float] = {}
+    per_call: dict[str, float] = {}  # wall per block call (init/finish included)
+    try:
+        for r in range(rounds + 1):  # round 0: workers start, functions compile
+            for mode, (ex, tasks, _, _) in runs.items():
+                got: dict = {}
+                # lane-blocks run by items, lane-blocks of the block calls, block calls
+                use = [0, 0, 0]
+
+                def on_result(task_id, res, got=got, use=use):
+                    for rec in res["records"]:
+                        got[(rec["combination"], rec["problem"])] = (
+                            rec["success"], rec["iterations"], rec["status"])
+                    if res["engine"] == "queue":
+                        use[0] += sum(rec["blocks"] for rec in res["records"])
+                        use[1] += res["calls"] * res["width"]
+                        use[2] += res["calls"]
+
                 t0 = time.perf_counter()
-                out = eng.run(problems, planners, items, keys)
-                if r:
-                    walls[name].append(time.perf_counter() - t0)
-                    print(f"round {r} {name}: {time.perf_counter() - t0:.1f} s, "
-                          f"{np.mean(out.result.success):.1%} success, load {load()}",
-                          flush=True)
-                else:
-                    print(f"{name}: compile {eng.compile_time_s:.1f} s", flush=True)
-    print(f"\n## In-process engines, interleaved ({len(items)} items, {rounds} round(s), "
-          f"{width} lanes)\n")
-    print("| engine | wall per round (s) | items/s | vs loop |")
-    print("|---|---|---|---|")
-    loop = len(items) / float(np.median(walls["loop"]))
-    for name, w in walls.items():
-        rate = len(items) / float(np.median(w))
-        print(f"| {name} | {' / '.join(f'{x:.1f}' for x in w)} | {rate:.3g} | "
-              f"{rate / loop:.2f}x |")
+                ex.run(tasks, on_result)
+                dt = time.perf_counter() - t0
+                walls[mode].append(dt)
+                outcome[mode] = got
+                if use[1]:
+                    lane_use[mode] = use[0] / use[1]
+                    per_call[mode] = dt / use[2]
+                ok = np.mean([v[0] for v in got.values()])
+                print(f"round {r} {mode}: {dt:.1f} s, {len(got)} items, {ok:.1%} success, "
+                      f"load {load()}", flush=True)
+    finally:
+        for ex, *_ in runs.values():
+            ex.close()
+    n = len(items)
+    print(f"\n## Throughput, one process, interleaved ({n} items = {len(combos)} "
+          f"combinations x {len(problems)} problems, {rounds} timed round(s), "
+          f"{workers} workers)\n")
+    print("| mode | engine | lanes | first round (s, compile incl.) | timed rounds (s) | "
+          "items/s | vs loop | same as loop | lanes used | s per block call |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    rate = {m: n / float(np.median(w[1:])) for m, w in walls.items()}
+    base = rate.get("loop")
+    for mode, (_, _, engine, lanes) in runs.items():
+        w = walls[mode]
+        ratio = f"{rate[mode] / base:.2f}x" if base else "-"
+        same = "-" if "loop" not in outcome else (
+            "yes" if outcome[mode] == outcome["loop"] else
+            f"{sum(outcome[mode].get(k) != v for k, v in outcome['loop'].items())} differ")
+        print(f"| {mode} | {engine} | {1 if engine == 'loop' else lanes} | {w[0]:.1f} | "
+              f"{' / '.join(f'{x:.1f}' for x in w[1:])} | {rate[mode]:.3g} | {ratio} | "
+              f"{same} | {f'{lane_use[mode]:.0%}' if mode in lane_use else '-'} | "
+              f"{f'{per_call[mode]:.3g}' if mode in per_call else '-'} |")
+    print("\n'same as loop': (success, iterations, status) of every item equal to the "
+          "loop's. 'lanes used': the queue's lane-blocks that ran an item (the rest idle, "
+          "at the end of each task); 's per block call': the last round's wall / its block "
+          "calls.")
 
 
 def load() -> str:
     return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--out", default="runs/sweep_scale")
-    ap.add_argument("--robot", default="panda")
-    ap.add_argument("--scenes", default="box,bookshelf_small,table_pick")
-    ap.add_argument("--limit", type=int, default=None, help="problems per scene (all)")
-    ap.add_argument("--grid-size", default="4,4,2",
-                    help="values of step_size, obstacle_weight, clearance taken (first n)")
-    ap.add_argument("--throughput-limit", type=int, default=None,
-                    help="problems per scene of the throughput runs (default: --limit)")
-    ap.add_argument("--modes", default=",".join(MODES))
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--worker-engine", default="loop", choices=("queue", "vmap", "loop"),
-                    help="engine of the local and ray workers (default: the default)")
-    ap.add_argument("--chunk-size", type=int, default=16, help="lanes (sweep.chunk_size)")
-    ap.add_argument("--config", default=CONFIG,
-                    help="with --interleave: another sweep config (e.g. "
-                         "configs/sweep_point2d.yaml: its own problems and grid)")
-    ap.add_argument("--interleave", type=int, default=0, metavar="ROUNDS",
-                    help="instead: time the in-process engines interleaved in one process "
-                         "on the throughput problems, ROUNDS rounds")
-    args = ap.parse_args()
-
-    os.makedirs(args.out, exist_ok=True)
-    folder = problem_folder(os.path.abspath(args.out), args.robot, args.scenes.split(","))
-    sizes = [int(x) for x in args.grid_size.split(",")]
-    grid = {k: v[:n] for (k, v), n in zip(GRID.items(), sizes, strict=True)}
-    common = ["--set", f"problems.path={folder}", "--set", f"sweep.chunk_size={args.chunk_size}"]
-    for k, v in grid.items():
-        common += ["--set", f"sweep.grid.{k}={v}"]
-    limit = "null" if args.limit is None else str(args.limit)
-    tlimit = args.throughput_limit if args.throughput_limit is not None else args.limit
-    if args.interleave:
-        print(f"load before: {load()}")
-        if args.config != CONFIG:
-            common = ["--set", f"sweep.chunk_size={args.chunk_size}"]
-        interleaved(args.config, common, tlimit, args.interleave, args.chunk_size)
-        print(f"load after: {load()}")
-        return
-    log_path = os.path.join(args.out, "sweep_scale.log")
+def best_table(out: str, common: list[str], limit: str, scenes: str, workers: int,
+               mode: str) -> None:
+    """The real sweep (a resumable ``chomp-jax sweep`` folder) and its best 10 rows."""
+    log_path = os.path.join(out, "sweep_scale.log")
     with open(log_path, "a") as log:
         print(f"load before: {load()}", file=log, flush=True)
-        main_dir = os.path.join(args.out, "main")
-        meta = sweep("queue", main_dir, [*common, "--set", f"problems.limit={limit}"],
-                     args.workers, log)
-        results = {}
-        for mode in args.modes.split(","):
-            if mode == "queue" and tlimit == args.limit:
-                results[mode] = meta
-                continue
-            results[mode] = sweep(mode, os.path.join(args.out, mode),
-                                  [*common, "--set", "problems.limit="
-                                   + ("null" if tlimit is None else str(tlimit))],
-                                  args.workers, log, args.worker_engine)
+        main_dir = os.path.join(out, "main")
+        meta = sweep(mode, main_dir, [*common, "--set", f"problems.limit={limit}"],
+                     workers, log)
         print(f"load after: {load()}", file=log, flush=True)
-
     with open(os.path.join(main_dir, "sweep.csv")) as fh:
         rows = sorted(csv.DictReader(fh), key=lambda r: int(r["rank"]))
-    n = meta["num_problems"]
-    print(f"## Best 10 of {meta['num_combinations']} combinations on {n} problems "
-          f"({args.scenes}), CHOMP, {meta['engine']} engine\n")
+    print(f"## Best 10 of {meta['num_combinations']} combinations on "
+          f"{meta['num_problems']} problems ({scenes}), CHOMP, {meta['engine']} engine\n")
     print("| rank | step_size | obstacle_weight | clearance | success | median time (s) | "
           "p95 time (s) | median length (rad) | median motion (s) |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -219,27 +243,54 @@ def main() -> None:
               f"{f(r['clearance'])} | {f(r['success_rate'], '{:.1%}')} | "
               f"{f(r['median_time_s'])} | {f(r['p95_time_s'])} | "
               f"{f(r['median_path_length'])} | {f(r['median_duration_s'])} |")
-    print(f"\n## Throughput ({tlimit if tlimit is not None else 'all'} problems per scene x "
-          f"{meta['num_combinations']} combinations, {args.workers} workers)\n")
-    print("| mode | items | session wall (s) | compile (s, summed) | items/s (wall) | "
-          "items/s (after compile) | vs loop (wall) |")
-    print("|---|---|---|---|---|---|---|")
-    base = results.get("loop")
-    base_rate = (base["items_solved_this_session"] / base["solve_wall_time_s"]
-                 if base and base["items_solved_this_session"] else None)
-    for mode, m in results.items():
-        items = m["items_solved_this_session"]
-        wall = m["solve_wall_time_s"]
-        rate = items / wall if items else None
-        after = None
-        if mode in ("queue", "vmap", "loop") and items and wall > m["compile_time_s"]:
-            after = items / (wall - m["compile_time_s"])
-        ratio = f"{rate / base_rate:.2f}x" if rate and base_rate else "-"
-        print(f"| {mode} | {items} | {wall:.1f} | {m['compile_time_s']:.1f} | "
-              f"{'-' if rate is None else f'{rate:.3g}'} | "
-              f"{'-' if after is None else f'{after:.3g}'} | {ratio} |")
-    print(f"\nLoad (1/5/15 min) now: {load()}; log: {log_path}. Items of a resumed mode "
-          "count only the last session's.")
+    print(f"\nLoad (1/5/15 min) now: {load()}; log: {log_path}.\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="runs/sweep_scale")
+    ap.add_argument("--robot", default="panda")
+    ap.add_argument("--scenes", default="box,bookshelf_small,table_pick")
+    ap.add_argument("--limit", type=int, default=None, help="problems per scene (all)")
+    ap.add_argument("--grid-size", default="4,4,2",
+                    help="values of step_size, obstacle_weight, clearance taken (first n)")
+    ap.add_argument("--throughput-limit", type=int, default=None,
+                    help="problems per scene of the throughput run (default: --limit)")
+    ap.add_argument("--modes", default=",".join(MODES))
+    ap.add_argument("--widths", default="",
+                    help="also the queue at these lane counts (e.g. 1,4): queue@W modes")
+    ap.add_argument("--rounds", type=int, default=2, help="timed rounds of the throughput run")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--worker-engine", default="loop", choices=("queue", "vmap", "loop"),
+                    help="engine of the local and ray workers")
+    ap.add_argument("--chunk-size", type=int, default=16, help="lanes (sweep.chunk_size)")
+    ap.add_argument("--config", default=CONFIG,
+                    help="the throughput run's sweep config (e.g. configs/sweep_point2d.yaml: "
+                         "its own problems and grid; then no best-10 sweep runs)")
+    ap.add_argument("--throughput-only", action="store_true",
+                    help="skip the best-10 sweep")
+    ap.add_argument("--main-mode", default="loop", choices=MODES,
+                    help="engine (queue, vmap, loop) or executor (local, ray: --workers, "
+                         "loop engine) of the best-10 sweep")
+    args = ap.parse_args()
+
+    sizes = [int(x) for x in args.grid_size.split(",")]
+    grid = {k: v[:n] for (k, v), n in zip(GRID.items(), sizes, strict=True)}
+    tlimit = args.throughput_limit if args.throughput_limit is not None else args.limit
+    sets = [f"sweep.chunk_size={args.chunk_size}"]
+    if args.config == CONFIG:
+        os.makedirs(args.out, exist_ok=True)
+        folder = problem_folder(os.path.abspath(args.out), args.robot, args.scenes.split(","))
+        sets += [f"problems.path={folder}", *(f"sweep.grid.{k}={v}" for k, v in grid.items())]
+        if not args.throughput_only:
+            common = [x for s in sets for x in ("--set", s)]
+            best_table(args.out, common, "null" if args.limit is None else str(args.limit),
+                       args.scenes, args.workers, args.main_mode)
+    print(f"load before the throughput run: {load()}", flush=True)
+    throughput(args.config, sets, tlimit, [m for m in args.modes.split(",") if m],
+               args.rounds, args.chunk_size, args.workers, args.worker_engine,
+               [int(w) for w in args.widths.split(",") if w])
+    print(f"\nLoad (1/5/15 min) after: {load()}")
     sys.stdout.flush()
 
 
