@@ -2,7 +2,10 @@
 
 The robot is a point on two slide joints (x, y) carrying one collision sphere, as a
 spherized URDF: it loads through MuJoCo like any arm, compiles quickly and plans in
-milliseconds. Each scene holds one sphere obstacle between the start and the goal.
+milliseconds. Each scene holds one sphere obstacle between the start and the goal. The
+config's solves use the local seeds only (``seeding: local``, half the compile; the global
+seeding stage is tested in tests/test_global_seeding.py, a CLI run with the default seeding
+in tests/test_cli.py).
 """
 
 from __future__ import annotations
@@ -61,7 +64,7 @@ planners: [{{name: chomp, num_iterations: 30}}]
 num_seeds: 2
 num_waypoints: 16
 warmup: false
-solve_options: {{check_points: 128}}
+solve_options: {{check_points: 128, seeding: local}}
 """
 
 
