@@ -15,7 +15,10 @@ from chomp_jax.runtime.cache import cache_dir, enable_persistent_cache, host_fin
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED_CONFIG = ROOT / "configs" / "seed_point2d.yaml"
+# Any compiled program shows the cache at work: CHOMP alone, without the global seeding stage
+# (tests/test_global_seeding.py), compiles fastest.
 CHOMP_ONLY = ["--set", "num_seeds=2", "--set", "solve_options.check_points=256",
+              "--set", "solve_options.seeding=local",
               "--set", 'planners=[{"name": "chomp", "num_iterations": 20}]']
 
 
