@@ -177,6 +177,10 @@ SWEEP = [
     "sweep.grid.obstacle_weight=[0.5, 2.0]",
     "sweep.chunk_size=3",  # 4 items in 3 lanes: one lane is refilled
     "sweep.engine=queue",
+    # The sweep and its single-solve reference without the global seeding stage (a
+    # planner-independent stage; the run above keeps the default, tests/test_global_seeding.py
+    # tests it): half the compile time of each.
+    "solve_options.seeding=local",
     # float64: the vmapped sweep then equals single solves bit for bit (in float32 they agree
     # to roundoff, which the float32 cost amplifies to ~1e-3 relative).
     "x64=true",
