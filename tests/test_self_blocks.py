@@ -52,8 +52,10 @@ def test_panda_blocks_equal_gather_values_and_gradients():
         d = r.self_distances(r.sphere_centers(x))
         return jnp.sum(jnp.minimum(d, 0.05) ** 2), d
 
-    (v1, d1), g1 = jax.value_and_grad(total, argnums=1, has_aux=True)(robot, q)
-    (v2, d2), g2 = jax.value_and_grad(total, argnums=1, has_aux=True)(gather, q)
+    # Jitted: op-by-op dispatch of the blocks' loop over link pairs costs more than a compile.
+    value_and_grad = jax.jit(jax.value_and_grad(total, argnums=1, has_aux=True))
+    (v1, d1), g1 = value_and_grad(robot, q)
+    (v2, d2), g2 = value_and_grad(gather, q)
     np.testing.assert_allclose(d1, d2, rtol=0, atol=1e-12)
     np.testing.assert_allclose(g1, g2, rtol=1e-10, atol=1e-12)
     assert np.any(np.asarray(d1) < 0.05)  # the comparison covers active pairs
@@ -81,7 +83,7 @@ def test_self_cost_blocks_and_dense_match_numpy_with_caps(name):
     np.testing.assert_allclose(np.asarray(robot.self_cap), caps, rtol=1e-6)
     q = jax.random.uniform(jax.random.key(1), (6, robot.dof), minval=robot.lower,
                            maxval=robot.upper)
-    centers = np.asarray(robot.sphere_centers(q), np.float64)
+    centers = np.asarray(jax.jit(robot.sphere_centers)(q), np.float64)
     ref = _np_self_cost(centers, np.asarray(robot.radii, np.float64),
                         np.asarray(robot.self_pairs), np.minimum(0.1, caps))
     got = jax.jit(lambda x: robot.self_cost(robot.sphere_centers(x), 0.1, obstacle_potential))(q)
@@ -99,8 +101,8 @@ def test_self_cost_blocks_and_dense_match_numpy_with_caps(name):
     def path_cost(r, x):
         return jnp.sum(r.self_cost(r.sphere_centers(x), 0.1, obstacle_potential))
 
-    g_ref = jax.grad(ref_cost, argnums=1)(gather, q)
-    g = jax.grad(path_cost, argnums=1)(robot, q)
+    g_ref = jax.jit(jax.grad(ref_cost, argnums=1))(gather, q)
+    g = jax.jit(jax.grad(path_cost, argnums=1))(robot, q)
     np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=2e-3, atol=2e-3)
 
 
@@ -112,7 +114,8 @@ def test_self_pair_ranges_match_the_jax_kinematics():
     robot, host = load_robot(PANDA)
     dmin, dmax = self_pair_ranges(host, num_samples=50, seed=3)
     q = sample_configurations(host, 50, seed=3)
-    d = np.asarray(robot.self_distances(robot.sphere_centers(jnp.asarray(q, jnp.float32))))
+    distances = jax.jit(lambda x: robot.self_distances(robot.sphere_centers(x)))
+    d = np.asarray(distances(jnp.asarray(q, jnp.float32)))
     np.testing.assert_allclose(dmin, d.min(0), atol=1e-5)
     np.testing.assert_allclose(dmax, d.max(0), atol=1e-5)
     assert np.all((q >= host.lower) & (q <= host.upper))
