@@ -294,7 +294,8 @@ def plot_sweep_pareto(labels: Sequence[str], stats: Sequence[Mapping[str, Any]],
     ax.set_xlabel("median time to a valid trajectory (s)")
     ax.set_ylabel("validated success rate (%)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    if ax.get_legend_handles_labels()[0]:  # nothing to label when no combination solved
+        ax.legend(fontsize=8, loc="lower right")
     if title:
         ax.set_title(title, fontsize=9)
     return _save(fig, path)
