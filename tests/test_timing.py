@@ -241,14 +241,16 @@ def test_spline_matches_scipy_and_passes_through_waypoints(knots, bc):
 
 
 def test_spline_points_uniform_and_arclength():
+    # Jitted (static sizes and spacing): op by op, the arclength inversion costs more.
+    points = jax.jit(spline_points, static_argnums=1, static_argnames="spacing")
     wp = random_paths(3, seed=4)
-    pts, s = jax.vmap(lambda w: spline_points(w, 31 * 8 + 1))(jnp.asarray(wp))
+    pts, s = jax.jit(jax.vmap(lambda w: spline_points(w, 31 * 8 + 1)))(jnp.asarray(wp))
     assert pts.shape == (3, 249, 7) and s.shape == (3, 249)
     np.testing.assert_allclose(pts[:, ::8], wp, atol=1e-12)  # every waypoint is a sample
     ref = SciSpline(np.linspace(0, 1, 32), wp[1], bc_type="natural")
     np.testing.assert_allclose(pts[1], ref(np.asarray(s[1])), atol=1e-10)
 
-    pts_a, s_a = map(np.asarray, spline_points(jnp.asarray(wp[0]), 400, spacing="arclength"))
+    pts_a, s_a = map(np.asarray, points(jnp.asarray(wp[0]), 400, spacing="arclength"))
     np.testing.assert_allclose(pts_a, SciSpline(np.linspace(0, 1, 32), wp[0],
                                                 bc_type="natural")(s_a), atol=1e-10)
     np.testing.assert_allclose(pts_a[[0, -1]], wp[0][[0, -1]], atol=1e-12)
@@ -256,7 +258,7 @@ def test_spline_points_uniform_and_arclength():
     step = np.abs(np.diff(pts_a, axis=0)).max(axis=1)  # the fine check's measure
     assert step.max() < 1.05 * step.mean() and step.min() > 0.9 * step.mean()
     # The uniform-in-s samples are much less even on the same path.
-    step_u = np.abs(np.diff(np.asarray(spline_points(jnp.asarray(wp[0]), 400)[0]),
+    step_u = np.abs(np.diff(np.asarray(points(jnp.asarray(wp[0]), 400)[0]),
                             axis=0)).max(axis=1)
     assert step_u.max() / step_u.mean() > step.max() / step.mean()
 
