@@ -14,13 +14,19 @@ from chomp_jax.solver.seeds import VIA_REACH
 T, S = 33, 64  # odd T: waypoint T // 2 is s = 1/2, where a via-point seed passes its via
 
 
+@jax.jit
+def _make_seeds(problem):
+    """The metric and seeds in one compiled call (op by op, they cost more than a compile)."""
+    metric = make_metric(T, (0.0, 1.0), problem.start, problem.goal)
+    return make_seeds(problem, metric, jax.random.PRNGKey(3), S, T, 0.5)
+
+
 def _seeds(lower, upper):
     base = seed_point2d()
     robot = dataclasses.replace(base.robot, lower=jnp.asarray(lower, float),
                                 upper=jnp.asarray(upper, float))
     problem = dataclasses.replace(base, robot=robot)
-    metric = make_metric(T, (0.0, 1.0), problem.start, problem.goal)
-    seeds = make_seeds(problem, metric, jax.random.PRNGKey(3), S, T, 0.5)
+    seeds = _make_seeds(problem)
     mid = 0.5 * (np.asarray(problem.start) + np.asarray(problem.goal))
     return np.asarray(seeds), mid
 
