@@ -93,7 +93,7 @@ def np_corners(path):
 def test_resample_path_keeps_the_corners(num_waypoints):
     path = np.array([[0, 0], [1, 0], [1, 0], [1, 1], [1, 1], [1, 1], [3, 1], [3, 2], [3, 2]],
                     float)
-    out = np.asarray(resample_path(jnp.asarray(path), num_waypoints))
+    out = np.asarray(jax.jit(resample_path, static_argnums=1)(jnp.asarray(path), num_waypoints))
     assert out.shape == (num_waypoints, 2)
     np.testing.assert_array_equal(out[0], path[0])
     np.testing.assert_array_equal(out[-1], path[-1])
