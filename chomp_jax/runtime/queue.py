@@ -21,7 +21,8 @@ The queue saves the lane-blocks a vmapped batch spends waiting for its slowest m
 lane-block is only cheaper than an unbatched block where a block is small (per-call overhead
 dominates, as on the 2-D examples). On a CPU, a block of a large problem (an arm with many
 seeds and spheres) is already vectorised over its seeds, and a vmapped lane-block can cost
-more than an unbatched block: there ``"loop"`` (or ``"queue"`` with ``width=1``) is faster.
+more than an unbatched block: there ``"loop"`` and ``"queue"`` at ``width=1`` (unbatched
+blocks) are faster than wide batches.
 ``experiments/sweep_scale.py --widths`` measures the wall per block call at each width.
 
 Every engine compiles its functions once (the last batch is padded with repeats of its last
