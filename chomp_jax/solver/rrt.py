@@ -11,9 +11,12 @@ straight segment joins them. Every shape is fixed, so it is one jitted, vmappabl
   the joint limits; with probability ``bias`` a node of the other tree; with probability
   ``local_fraction`` a perturbed node of the tree itself): every target
   pulls its nearest tree node by at most ``step`` (largest joint move); the new node is
-  kept when the segment is free at the check resolution;
-* then the ``num_connect`` closest pairs of (new node, other tree's node) within
-  ``connect_span`` are checked as straight segments at the check resolution;
+  kept as far as the segment is free at the check resolution (``extend_prefix``);
+* then, for the ``num_connect`` closest pairs of (new node, other tree's node), the other
+  tree's node steps toward the new one by at most ``connect_span``, as far as the segment
+  is free (RRT-Connect's CONNECT, ``connect_grow``); a step that reaches it joins the trees;
+* optionally both trees start from the free ends of a guide path (``guide``: a trajectory
+  the optimizer could not clear), so the search only bridges its blocked stretch;
 * the loop stops at the first free connection or after ``max_iterations``;
 * the path (start … joint … goal) is shortcut (``num_shortcuts`` random pairs of its
   points whose segment is free replace the points between them) and resampled by arclength
@@ -136,7 +139,7 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
                 max_depth: int = 48, num_shortcuts: int = 32,
                 margin: Any = 0.0, extend_prefix: bool = True,
                 connect_grow: bool = True, min_points: int = 1,
-                guide: jax.Array | None = None) -> GlobalPath:
+                guide: jax.Array | None = None, use_guide: Any = True) -> GlobalPath:
     """A collision-free path from start to goal by a batched bidirectional RRT.
 
     Args:
@@ -171,6 +174,8 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         not clear): the start tree begins with its points up to its first blocked segment
         and the goal tree with its points back to its last one (``_guided_trees``), so the
         search only has to bridge the blocked part. The longest traced branch grows by T.
+      use_guide: () bool, may be traced: False searches from the endpoints alone, as
+        without ``guide`` (one compiled search serves both).
 
     Returns:
       ``GlobalPath`` with ``2 * max_depth`` path points.
@@ -186,8 +191,9 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
     parent0 = jnp.zeros((2, capacity), jnp.int32)
     count0 = jnp.ones((2,), jnp.int32)
     if guide is not None:
-        nodes0, parent0, count0 = _guided_trees(problem, guide, nodes0, parent0, n_con,
+        nodes0, parent0, guided = _guided_trees(problem, guide, nodes0, parent0, n_con,
                                                 connect_span, margin)
+        count0 = jnp.where(use_guide, guided, count0).astype(jnp.int32)
         max_depth = max_depth + guide.shape[0]
     state0 = _Trees(nodes0, parent0, count0, jnp.asarray(False), jnp.zeros((2,), jnp.int32),
                     jnp.asarray(0), key)

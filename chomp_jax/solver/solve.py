@@ -90,12 +90,15 @@ GLOBAL_ATTEMPTS = 3
 rarely succeeds on a later try, and each costs blocks."""
 
 GLOBAL_GUIDED = True
-"""``seeding="auto"``'s searches start from the free ends of the candidate seed
-(``rrt_connect(guide=...)``): its points up to its first blocked segment seed the start
-tree, those back from the goal to its last blocked segment the goal tree. The optimizer
-often clears all of a path but one stretch (on the MotionBenchMaker Baxter shelves, the
-approach to a goal about a centimetre from a board), which a search from the endpoints alone
-rarely bridges within its budget on an arm of many joints."""
+"""``seeding="auto"``'s searches from the ``GLOBAL_GUIDED_FROM``-th on start from the free
+ends of the candidate seed (``rrt_connect(guide=...)``): its points up to its first blocked
+segment seed the start tree, those back from the goal to its last blocked segment the goal
+tree. The optimizer often clears all of a path but one stretch (on the MotionBenchMaker
+Baxter shelves, the approach to a goal about a centimetre from a board), which a search from
+the endpoints alone rarely bridges within its budget on an arm of many joints."""
+
+GLOBAL_GUIDED_FROM = 0
+"""Index of the first search of a solve that is guided (``GLOBAL_GUIDED``; 0: all)."""
 
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
@@ -438,7 +441,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     k_global = jax.random.fold_in(key, 0x676C6F62)
 
     def global_seeds(attempt: jax.Array, budget: Any = MAX_ITERATIONS,
-                     margin: Any = GLOBAL_MARGIN, guide: jax.Array | None = None
+                     margin: Any = GLOBAL_MARGIN, guide: jax.Array | None = None,
+                     use_guide: Any = True
                      ) -> tuple[jax.Array, jax.Array, jax.Array, Check]:
         # Seeds along a global path; the path's own waypoints (corners kept, so free when
         # the path is) are checked and kept as the fallback result. ``guide``: a trajectory
@@ -446,7 +450,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
         found: GlobalPath = rrt_connect(problem, k_rrt,
                                         GLOBAL_RESOLUTION_FACTOR * check_resolution,
-                                        max_iterations=budget, margin=margin, guide=guide)
+                                        max_iterations=budget, margin=margin, guide=guide,
+                                        use_guide=use_guide)
         # Interior waypoints into the limits (an endpoint may lie up to
         # ENDPOINT_LIMIT_TOLERANCE outside them; the check validates what is returned).
         traj = resample_path(found.path, num_waypoints)
@@ -508,7 +513,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         found, along, traj, check = global_seeds(s.block, budget,
                                                  jnp.where(last, 0.0, GLOBAL_MARGIN),
                                                  full(s.states.q)[s.candidate]
-                                                 if GLOBAL_GUIDED else None)
+                                                 if GLOBAL_GUIDED else None,
+                                                 s.attempts >= GLOBAL_GUIDED_FROM)
         s = s._replace(attempts=s.attempts + 1)
         fresh = s._replace(
             states=init(along), done=jnp.zeros(num_seeds, bool),
