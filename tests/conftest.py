@@ -27,6 +27,21 @@ SHARED_MBM = os.path.join(
 )
 
 
+HEAVY_FIRST = (
+    "test_readme.py", "test_solve.py", "test_differentiable.py", "test_cli.py",
+    "test_goal_kinds.py", "test_stepper.py", "test_timing_outputs.py", "test_global_seeding.py",
+    "test_parallel.py", "test_cost_terms.py", "test_runs_resume.py", "test_polish.py",
+)
+"""Test files that take longest, started first: with ``--no-loadscope-reorder`` (pyproject's
+addopts) xdist hands files to its workers in this order (longest processing time first), so
+that no slow file starts last and runs alone at the end of the suite."""
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept
+
+
 class CompileCounter:
     """Counts XLA backend compilations while active."""
 
