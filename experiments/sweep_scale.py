@@ -87,20 +87,6 @@ def sweep(mode: str, folder: str, common: list[str], workers: int, log,
         return json.load(fh)
 
 
-def _tasks(combos: list[dict], items: list[tuple[int, int]], width: int,
-           size: int) -> list[tuple[int, dict]]:
-    """``SweepWorker`` payloads of ``size`` items each (one static combination)."""
-    tasks = []
-    for s in range(0, len(items), size):
-        part = items[s:s + size]
-        used = sorted({c for c, _ in part})
-        remap = {c: i for i, c in enumerate(used)}
-        tasks.append((len(tasks), {"static": {}, "width": width,
-                                   "combos": [(c, dict(combos[c])) for c in used],
-                                   "items": [(remap[c], j) for c, j in part]}))
-    return tasks
-
-
 def throughput(config: str, sets: list[str], limit: int | None, modes: list[str],
                rounds: int, width: int, workers: int, worker_engine: str,
                widths: list[int]) -> None:
@@ -121,7 +107,8 @@ def throughput(config: str, sets: list[str], limit: int | None, modes: list[str]
 
     from chomp_jax.app.commands import build_problems
     from chomp_jax.app.config import load_config
-    from chomp_jax.app.sweep import SweepWorker, split_static
+    from chomp_jax.app.sweep import SweepWorker, combo_key, split_static
+    from chomp_jax.app.sweep import _tasks as sweep_tasks
     from chomp_jax.runtime import executors
 
     sets = [*sets, "problems.limit=" + ("null" if limit is None else str(limit))]
@@ -133,10 +120,16 @@ def throughput(config: str, sets: list[str], limit: int | None, modes: list[str]
         problems = build_problems(cfg)
     items = [(c, j) for c in range(len(combos)) for j in range(len(problems))]
     width = max(1, min(width, len(items)))
-    spread = max(1, -(-len(items) // (4 * workers)))
+    todo = {(combo_key(c), name) for c in combos for name in problems.names}
 
     def mode_cfg(engine: str):
         return load_config(config, [*sets, f"sweep.engine={engine}"])
+
+    def tasks(lanes: int, executor: str = "inprocess") -> list:
+        # Cut exactly as `chomp-jax sweep` cuts them (app.sweep).
+        cut = load_config(config, [*sets, f"sweep.chunk_size={lanes}",
+                                   f"sweep.executor={executor}", f"sweep.workers={workers}"])
+        return sweep_tasks(cut, list(enumerate(combos)), todo, problems.names)
 
     inproc = {e: SweepWorker(mode_cfg(e), problems) for e in ("queue", "vmap", "loop")
               if e in modes or (e == "queue" and widths)}
@@ -144,16 +137,16 @@ def throughput(config: str, sets: list[str], limit: int | None, modes: list[str]
     for mode in modes:
         if mode in inproc:
             runs[mode] = (executors.InProcessExecutor(lambda w=inproc[mode]: w),
-                          _tasks(combos, items, width, 4 * width), mode, width)
+                          tasks(width), mode, width)
         elif mode in ("local", "ray"):
             runs[mode] = (executors.make_executor(
                 mode, partial(SweepWorker, mode_cfg(worker_engine)), workers=workers),
-                _tasks(combos, items, width, min(4 * width, spread)), worker_engine, width)
+                tasks(width, mode), worker_engine, width)
         else:
             raise SystemExit(f"unknown mode {mode!r}")
     for w in widths:
         runs[f"queue@{w}"] = (executors.InProcessExecutor(lambda: inproc["queue"]),
-                              _tasks(combos, items, w, 4 * w), "queue", w)
+                              tasks(w), "queue", w)
     walls: dict[str, list[float]] = {m: [] for m in runs}
     outcome: dict[str, dict] = {}
     lane_use: dict[str, float] = {}

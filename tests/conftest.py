@@ -1,5 +1,7 @@
 import os
 
+import pytest
+
 # Tests stay hermetic: the command line's persistent compilation cache is off unless a test
 # points it at its own folder (subprocesses inherit this).
 os.environ["CHOMP_JAX_CACHE_DIR"] = ""
@@ -60,6 +62,12 @@ class CompileCounter:
 
     def __exit__(self, *exc):
         jax.monitoring.unregister_event_duration_listener(self)
+
+
+def slow_test(why: str):
+    """Skip unless ``CHOMP_JAX_SLOW_TESTS=1``: a test over the CI suite's time budget."""
+    return pytest.mark.skipif(os.environ.get("CHOMP_JAX_SLOW_TESTS") != "1",
+                              reason=f"{why}: run with CHOMP_JAX_SLOW_TESTS=1")
 
 
 def slow_cli(pause: float = 0.4) -> str:

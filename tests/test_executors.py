@@ -14,7 +14,7 @@ import sys
 import time
 
 import pytest
-from conftest import slow_cli
+from conftest import slow_cli, slow_test
 from test_sweep import CONFIG, FAST, csv_rows, same_results
 
 from chomp_jax.app import sweep as sweep_mod
@@ -33,10 +33,8 @@ GRID = [*FAST, "sweep.grid.step_size=[0.1, 0.3]", "sweep.grid.obstacle_weight=[1
 SLOW_CLI = slow_cli(1.0)
 
 
-SLOW = pytest.mark.skipif(
-    os.environ.get("CHOMP_JAX_SLOW_TESTS") != "1",
-    reason="worker processes and a Ray cluster take minutes of process start-up on 2 cores, "
-           "over the CI suite's budget: run with CHOMP_JAX_SLOW_TESTS=1")
+SLOW = slow_test("worker processes and a Ray cluster take minutes of process start-up on 2 "
+                 "cores, over the CI suite's budget")
 
 
 def _sets(overrides):

@@ -1,13 +1,13 @@
 """Analytic signed distances against brute-force references and MuJoCo's mj_geomDistance."""
 
 import dataclasses
-import os
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from conftest import slow_test
 from scipy.spatial.transform import Rotation
 
 from chomp_jax.geometry import (
@@ -423,9 +423,8 @@ def test_world_gradient_matches_finite_differences():
     np.testing.assert_allclose(grad, fd, atol=1e-6)
 
 
-@pytest.mark.skipif(os.environ.get("CHOMP_JAX_SLOW_TESTS") != "1",
-                    reason="second derivatives through every padded layout: about a minute on "
-                           "2 cores, over the CI suite's budget: run with CHOMP_JAX_SLOW_TESTS=1")
+@slow_test("second derivatives through every padded layout: about a minute on 2 cores, over "
+           "the CI suite's budget")
 def test_world_distance_derivatives_are_the_nearest_obstacles():
     # world_distance differentiates only each sphere's nearest obstacle (custom JVP): its
     # first and second derivatives, in the centres, radii and obstacle parameters, must

@@ -315,11 +315,10 @@ def _guided_trees(problem: Any, guide: jax.Array, nodes: jax.Array, parent: jax.
                          f"{nodes.shape[1]} nodes")
     a, b = guide[:-1], guide[1:]
     span = jnp.max(jnp.abs(b - a), axis=-1)
-    # Each segment at t = 0, 1/num_points, …, 1: both of its ends are checked.
-    t = jnp.arange(num_points + 1, dtype=guide.dtype) / num_points
-    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
-    free = _free(problem, pts.reshape(-1, guide.shape[-1]), margin).reshape(pts.shape[:2])
-    ok = jnp.all(free, axis=1) & (span <= connect_span)
+    # Each segment at t = 1/num_points, …, 1, and the guide's first point: every point of
+    # every segment, both ends included, is checked once.
+    ok = segments_free(problem, a, b, num_points, margin) & (span <= connect_span)
+    ok = ok.at[0].set(ok[0] & _free(problem, guide[:1], margin)[0])
     # Leading free segments from the start, trailing ones from the goal (interior points
     # only: the far root belongs to the other tree).
     k0 = jnp.sum(jnp.cumprod(ok[:-1].astype(jnp.int32)))
