@@ -107,8 +107,7 @@ def throughput(config: str, sets: list[str], limit: int | None, modes: list[str]
 
     from chomp_jax.app.commands import build_problems
     from chomp_jax.app.config import load_config
-    from chomp_jax.app.sweep import SweepWorker, combo_key, split_static
-    from chomp_jax.app.sweep import _tasks as sweep_tasks
+    from chomp_jax.app.sweep import SweepWorker, combo_key, split_static, sweep_tasks
     from chomp_jax.runtime import executors
 
     sets = [*sets, "problems.limit=" + ("null" if limit is None else str(limit))]

@@ -147,7 +147,7 @@ class SweepWorker:
 
         Args:
           payload: ``{"static", "width", "combos": [(index, params)], "items": [(combo
-            position, problem index)]}`` (``_tasks``).
+            position, problem index)]}`` (``sweep_tasks``).
         """
         cfg = self.cfg
         with jax.enable_x64(cfg.x64):
@@ -225,9 +225,9 @@ def _space_corners(space: Mapping[str, Mapping[str, Any]]) -> list[dict[str, flo
             {k: float(r["high"]) for k, r in space.items()}]
 
 
-def _tasks(cfg: Config, combos: Sequence[tuple[int, Mapping[str, Any]]], todo: set,
-           names: Sequence[str], start_id: int = 0, group_combos: int | None = None
-           ) -> list[tuple[int, dict[str, Any]]]:
+def sweep_tasks(cfg: Config, combos: Sequence[tuple[int, Mapping[str, Any]]], todo: set,
+                names: Sequence[str], start_id: int = 0, group_combos: int | None = None
+                ) -> list[tuple[int, dict[str, Any]]]:
     """The tasks of ``combos`` ((index, params) pairs) for the items in ``todo``.
 
     Items are grouped by static combination (one engine each) and cut into chunks of
@@ -390,7 +390,7 @@ def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                         batch = list(enumerate(asked, start))
                         todo = {(combo_key(p), nm) for _, p in batch for nm in names} - \
                             set(records)
-                        tasks = _tasks(cfg, batch, todo, names, next_id, sw.batch)
+                        tasks = sweep_tasks(cfg, batch, todo, names, next_id, sw.batch)
                         next_id += len(tasks)
                         ex.run(tasks, on_result)
                         values = []
@@ -401,7 +401,7 @@ def sweep_command(cfg: Config, argv: Sequence[str], mode: str = "new") -> int:
                         tpe.tell(values)
                 else:
                     todo = {(combo_key(p), nm) for p in combos for nm in names} - set(records)
-                    ex.run(_tasks(cfg, list(enumerate(combos)), todo, names), on_result)
+                    ex.run(sweep_tasks(cfg, list(enumerate(combos)), todo, names), on_result)
         except RunInterrupted as e:
             interrupted = e
         finally:
