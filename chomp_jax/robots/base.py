@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax._pytree import pytree_dataclass, static_field
+from chomp_jax.geometry.pair_cost import block_pair_cost, dense_pair_cost
 from chomp_jax.numerics import safe_norm
 
 ENDPOINT_LIMIT_TOLERANCE = 1e-4
@@ -124,9 +125,11 @@ class Robot:
                   potential: Callable[[jax.Array, jax.Array], jax.Array]) -> jax.Array:
         """Sum of ``potential(d, ε_p)`` over the self pairs, ε_p = min(clearance, cap_p).
 
-        With ``self_blocks`` the pairs are evaluated block by block; otherwise all S × S
-        sphere distances are computed from the Gram matrix of the centres (one batched
-        matrix product, no gather or scatter in value or gradient) and masked to the pairs.
+        With ``self_blocks`` the pairs are evaluated block by block on contiguous slices
+        (``geometry.pair_cost.block_pair_cost``); otherwise all S × S sphere distances are
+        computed from the Gram matrix of the centres and masked to the pairs
+        (``geometry.pair_cost.dense_pair_cost``). Both compute the value and its derivatives
+        in one pass (a ``jax.custom_jvp``), differentiable to any order.
 
         Args:
           centers: (..., S, 3) sphere centres.
@@ -137,20 +140,57 @@ class Robot:
           (...,) summed costs.
         """
         num_pairs = self.self_pairs.shape[0]
-        cap = (jnp.full((num_pairs,), jnp.inf, centers.dtype) if self.self_cap is None
-               else self.self_cap.astype(centers.dtype))
-        eps = jnp.maximum(jnp.minimum(clearance, cap), 1e-9)
+        dtype = centers.dtype
+        if num_pairs == 0:
+            return jnp.zeros(centers.shape[:-2], dtype)
+        cap = (jnp.full((num_pairs,), jnp.inf, dtype) if self.self_cap is None
+               else self.self_cap.astype(dtype))
+        eps = jnp.maximum(jnp.minimum(clearance, cap), 1e-9).astype(dtype)
+        radii = self.radii.astype(dtype)
         if self.self_blocks:
-            return jnp.sum(potential(self.self_distances(centers), eps), axis=-1)
-        s = self.num_spheres
-        i, j = self.self_pairs[:, 0], self.self_pairs[:, 1]
-        mask = jnp.zeros((s, s), centers.dtype).at[i, j].set(1.0)
-        eps_m = jnp.ones((s, s), centers.dtype).at[i, j].set(eps)
-        sq = jnp.sum(centers * centers, axis=-1)
-        gram = jnp.einsum("...ik,...jk->...ij", centers, centers)
-        d2 = sq[..., :, None] + sq[..., None, :] - 2.0 * gram
-        d = (jnp.sqrt(jnp.maximum(d2, 1e-12)) - self.radii[:, None] - self.radii[None, :])
-        return jnp.sum(mask * potential(d, eps_m), axis=(-2, -1))
+            blocks = self.self_blocks
+
+            def one(x):
+                return block_pair_cost(x, radii, eps, blocks, potential)
+            entries = num_pairs
+        else:
+            s = self.num_spheres
+            i, j = self.self_pairs[:, 0], self.self_pairs[:, 1]
+            sym = jnp.zeros((s, s), dtype).at[i, j].set(1.0).at[j, i].set(1.0)
+            eps_m = jnp.ones((s, s), dtype).at[i, j].set(eps).at[j, i].set(eps)
+
+            def one(x):
+                return dense_pair_cost(x, radii, eps_m, sym, potential)
+            entries = s * s
+        return _chunked(one, centers, entries)
+
+
+SELF_CHUNK_ENTRIES = 8192
+"""Pair entries (per layout: P pairs, or S × S) that one step of the self-collision cost
+evaluates at once on the CPU: ``Robot.self_cost`` runs over its configurations in a
+``lax.map`` of steps of ``max(1, SELF_CHUNK_ENTRIES // entries)`` configurations (times
+whatever an outer ``jax.vmap`` adds), so the arrays of a step stay in a core's cache instead
+of streaming (configurations × S × S)-sized intermediates through memory
+(``benchmarks/README.md`` has the figures). A robot-independent choice: 32 KiB of float32 per
+array and configuration batch."""
+
+
+def _chunked(fn: Callable[[jax.Array], jax.Array], centers: jax.Array,
+             entries: int) -> jax.Array:
+    """``fn`` (one configuration (S, 3) -> ()) over the leading axes of ``centers`` (..., S, 3).
+
+    On the CPU ``max(1, SELF_CHUNK_ENTRIES // entries)`` configurations per ``lax.map`` step;
+    elsewhere (an accelerator, whose many cores want one wide batch) a plain ``jax.vmap``.
+    """
+    if centers.ndim == 2:
+        return fn(centers)
+    lead = centers.shape[:-2]
+    flat = centers.reshape((-1,) + centers.shape[-2:])
+    if jax.default_backend() != "cpu":
+        return jax.vmap(fn)(flat).reshape(lead)
+    rows = max(1, SELF_CHUNK_ENTRIES // max(entries, 1))
+    out = jax.lax.map(fn, flat, batch_size=rows if 1 < rows < flat.shape[0] else None)
+    return out.reshape(lead)
 
 
 MAX_SELF_BLOCKS = 32

@@ -1,0 +1,155 @@
+"""The fused sphere-pair cost kernels against plain autodiff, NumPy and finite differences.
+
+``geometry.pair_cost`` computes Σ_p c(d_p, ε_p) and its derivatives in one pass behind a
+``jax.custom_jvp``; the reference here is the gather formula over the pair list written out
+in NumPy (values) and differentiated by ordinary JAX autodiff (first and second derivatives,
+forward and reverse), plus central finite differences of the NumPy value.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from chomp_jax.costs import obstacle_potential
+from chomp_jax.geometry.pair_cost import block_pair_cost, dense_pair_cost
+from chomp_jax.robots.base import pair_blocks
+
+S = 14
+BLOCKS = ((0, 3, 5, 9), (0, 3, 12, 14), (3, 5, 9, 12), (7, 8, 0, 2), (9, 11, 11, 13))
+
+
+def _enumerate(blocks):
+    return np.array([(i, j) for a0, a1, b0, b1 in blocks
+                     for i in range(a0, a1) for j in range(b0, b1)])
+
+
+def _scattered(rng):
+    """Unique unordered pairs i != j in random order (no rectangle structure)."""
+    iu, ju = np.triu_indices(S, 1)
+    keep = rng.permutation(len(iu))[:40]
+    pairs = np.stack([iu[keep], ju[keep]], 1)
+    flip = rng.random(len(pairs)) < 0.5
+    pairs[flip] = pairs[flip][:, ::-1]
+    return pairs
+
+
+def _np_cost(x, r, pairs, eps):
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = np.linalg.norm(x[i] - x[j], axis=-1) - r[i] - r[j]
+    c = np.where(d < 0, -d + 0.5 * eps, np.where(d < eps, 0.5 * (d - eps) ** 2 / eps, 0.0))
+    return float(np.sum(c))
+
+
+def _ref_cost(x, r, eps, pairs):
+    """The gather formula, differentiated by plain autodiff (an independent layout)."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    diff = x[i] - x[j]
+    d = jnp.sqrt(jnp.sum(diff * diff, -1)) - r[i] - r[j]
+    return jnp.sum(obstacle_potential(d, eps))
+
+
+def _kernel(layout, pairs):
+    """(x, r, eps) -> cost through the kernel under test, eps given per pair."""
+    if layout == "blocks":
+        return lambda x, r, eps: block_pair_cost(x, r, eps, BLOCKS, obstacle_potential)
+    i, j = pairs[:, 0], pairs[:, 1]
+    sym = jnp.zeros((S, S)).at[i, j].set(1.0).at[j, i].set(1.0)
+
+    def cost(x, r, eps):
+        eps_m = jnp.ones((S, S), eps.dtype).at[i, j].set(eps).at[j, i].set(eps)
+        return dense_pair_cost(x, r, eps_m, sym, obstacle_potential)
+    return cost
+
+
+def _inputs(seed, pairs):
+    rng = np.random.default_rng(seed)
+    # Spheres in a 0.3 m cube with radii 4-10 cm: pairs penetrate, sit in the band and are far.
+    x = rng.uniform(0.0, 0.3, (S, 3))
+    r = rng.uniform(0.04, 0.1, S)
+    eps = rng.uniform(0.05, 0.2, len(pairs))
+    d = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=-1) - r[pairs[:, 0]] - r[pairs[:, 1]]
+    assert np.any(d < 0) and np.any((d > 0) & (d < eps)) and np.any(d > eps)
+    return jnp.asarray(x), jnp.asarray(r), jnp.asarray(eps)
+
+
+def _layouts():
+    return [("blocks", _enumerate(BLOCKS)),
+            ("dense", _scattered(np.random.default_rng(7)))]
+
+
+@pytest.mark.parametrize("layout,pairs", _layouts())
+def test_value_and_gradients_match_reference(layout, pairs):
+    assert (layout == "blocks") == bool(pair_blocks(pairs))
+    kernel = jax.jit(jax.value_and_grad(_kernel(layout, pairs), argnums=(0, 1, 2)))
+    ref = jax.jit(jax.value_and_grad(lambda x, r, e: _ref_cost(x, r, e, pairs),
+                                     argnums=(0, 1, 2)))
+    for seed in range(3):
+        x, r, eps = _inputs(seed, pairs)
+        (v, g), (v_ref, g_ref) = kernel(x, r, eps), ref(x, r, eps)
+        assert float(v) == pytest.approx(_np_cost(np.asarray(x), np.asarray(r), pairs,
+                                                  np.asarray(eps)), rel=1e-12)
+        assert float(v) == pytest.approx(float(v_ref), rel=1e-12)
+        for a, b in zip(g, g_ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+        assert float(jnp.max(jnp.abs(g[0]))) > 0.1  # active pairs pull on the centres
+
+
+@pytest.mark.parametrize("layout,pairs", _layouts())
+def test_gradient_matches_finite_differences(layout, pairs):
+    x, r, eps = _inputs(3, pairs)
+    g = jax.jit(jax.grad(_kernel(layout, pairs)))(x, r, eps)
+    x0, r0, e0 = (np.asarray(a) for a in (x, r, eps))
+    h = 1e-6
+    fd = np.zeros_like(x0)
+    for idx in np.ndindex(*x0.shape):
+        xp, xm = x0.copy(), x0.copy()
+        xp[idx] += h
+        xm[idx] -= h
+        fd[idx] = (_np_cost(xp, r0, pairs, e0) - _np_cost(xm, r0, pairs, e0)) / (2 * h)
+    np.testing.assert_allclose(np.asarray(g), fd, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("layout,pairs", _layouts())
+def test_forward_mode_and_hessian_vector_products(layout, pairs):
+    x, r, eps = _inputs(4, pairs)
+    kernel = _kernel(layout, pairs)
+
+    def ref(xx, rr, ee):
+        return _ref_cost(xx, rr, ee, pairs)
+
+    rng = np.random.default_rng(5)
+    tangents = (jnp.asarray(rng.normal(size=x.shape)), jnp.asarray(rng.normal(size=r.shape)),
+                jnp.asarray(rng.normal(size=eps.shape)))
+    _, t = jax.jit(lambda *p: jax.jvp(kernel, p, tangents))(x, r, eps)
+    _, t_ref = jax.jit(lambda *p: jax.jvp(ref, p, tangents))(x, r, eps)
+    assert float(t) == pytest.approx(float(t_ref), rel=1e-10)
+
+    def hvp(f):
+        return jax.jit(lambda xx: jax.jvp(jax.grad(lambda y: f(y, r, eps)), (xx,),
+                                          (tangents[0],))[1])
+    np.testing.assert_allclose(hvp(kernel)(x), hvp(ref)(x), rtol=1e-9, atol=1e-10)
+    assert float(jnp.max(jnp.abs(hvp(kernel)(x)))) > 1.0  # curvature inside the band
+
+
+def test_vmapped_kernel_equals_per_configuration_calls():
+    pairs = _enumerate(BLOCKS)
+    kernel = _kernel("blocks", pairs)
+    xs = jnp.stack([_inputs(s, pairs)[0] for s in range(4)])
+    _, r, eps = _inputs(0, pairs)
+    batched = jax.jit(jax.vmap(jax.grad(kernel), in_axes=(0, None, None)))(xs, r, eps)
+    for k in range(4):
+        np.testing.assert_allclose(batched[k], jax.grad(kernel)(xs[k], r, eps), rtol=1e-12)
+
+
+def test_coincident_centres_give_finite_gradients():
+    pairs = np.array([[0, 1], [1, 2]])
+    x = jnp.zeros((S, 3))
+    r = jnp.full((S,), 0.05)
+    i, j = pairs[:, 0], pairs[:, 1]
+    sym = jnp.zeros((S, S)).at[i, j].set(1.0).at[j, i].set(1.0)
+    eps_m = jnp.full((S, S), 0.1)
+    g = jax.grad(dense_pair_cost)(x, r, eps_m, sym, obstacle_potential)
+    b = jax.grad(block_pair_cost)(x, r, jnp.full((2,), 0.1), ((0, 2, 1, 2),),
+                                  obstacle_potential)
+    assert np.all(np.isfinite(g)) and np.all(np.isfinite(b))
