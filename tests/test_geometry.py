@@ -649,3 +649,51 @@ def test_pad_world_errors_and_mapping():
     assert world_counts(p) == WorldCounts(0, 5, 0, 0, 1)
     np.testing.assert_array_equal(np.asarray(p.boxes.mask), [1, 1, 0, 0, 0])
     np.testing.assert_allclose(np.asarray(p.boxes.rot[4]), np.eye(3))
+
+
+def test_world_distance_closed_form_gradients_cover_every_primitive():
+    # The centres-and-radii derivatives of world_distance come from geometry.planes' closed
+    # forms; they must equal plain autodiff of the minimum over obstacle_distances (first
+    # and second order) at points nearest to every kind of obstacle, inside and outside.
+    from chomp_jax.geometry.planes import GROUPS
+
+    rng = np.random.default_rng(23)
+    base = mixed_world(rng)
+    world = pad_world(base, WorldCounts(3, 3, 2, 3, 2))  # padding included
+    anchors = np.concatenate([
+        np.asarray(base.spheres.center), np.asarray(base.boxes.center),
+        np.asarray(base.cylinders.center), np.asarray(base.capsules.center),
+        np.array([[0.0, 0.0, -1.0]])])
+    centers = anchors[rng.integers(0, len(anchors), 300)] + rng.normal(size=(300, 3)) * 0.15
+    centers = jnp.asarray(centers.reshape(3, 100, 3))
+    radii = jnp.asarray(rng.uniform(0.0, 0.05, 100))
+    w = jnp.asarray(rng.normal(size=(3, 100)))
+
+    def fast(c, r):
+        return jnp.sum(w * jnp.sin(3.0 * world_distance(world, c, r)))
+
+    def plain(c, r):
+        return jnp.sum(w * jnp.sin(3.0 * jnp.min(obstacle_distances(world, c, r), axis=-1)))
+
+    d_all = np.asarray(obstacle_distances(world, centers, radii))
+    kinds = np.repeat(np.arange(len(GROUPS)), [getattr(world, k).mask.shape[0] for k in GROUPS])
+    nearest_kind = kinds[d_all.argmin(-1)]
+    assert set(nearest_kind.ravel()) == set(range(len(GROUPS)))  # every kind is nearest
+    assert np.sum(d_all.min(-1) < 0) > 10  # and some spheres penetrate
+    np.testing.assert_allclose(np.asarray(world_distance(world, centers, radii)),
+                               d_all.min(-1), atol=1e-12)
+    g_fast = jax.jit(jax.grad(fast, argnums=(0, 1)))(centers, radii)
+    g_plain = jax.jit(jax.grad(plain, argnums=(0, 1)))(centers, radii)
+    for a, b in zip(g_fast, g_plain, strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-10)
+    v = jnp.asarray(rng.normal(size=centers.shape))
+
+    def hvp(f):
+        return jax.jit(lambda c: jax.jvp(jax.grad(lambda x: f(x, radii)), (c,), (v,))[1])
+
+    np.testing.assert_allclose(np.asarray(hvp(fast)(centers)), np.asarray(hvp(plain)(centers)),
+                               atol=1e-8)
+    # Forward mode in the radii alone.
+    t_fast = jax.jvp(lambda r: world_distance(world, centers, r), (radii,), (w[0],))[1]
+    np.testing.assert_allclose(np.asarray(t_fast), -np.broadcast_to(np.asarray(w[0]), (3, 100)),
+                               atol=0)

@@ -153,3 +153,43 @@ def test_coincident_centres_give_finite_gradients():
     b = jax.grad(block_pair_cost)(x, r, jnp.full((2,), 0.1), ((0, 2, 1, 2),),
                                   obstacle_potential)
     assert np.all(np.isfinite(g)) and np.all(np.isfinite(b))
+
+
+@pytest.mark.parametrize("name", ["panda", "baxter"])
+def test_robot_self_cost_over_chunked_batches_matches_the_gather_reference(name):
+    # Robot.self_cost runs a lax.map over chunks of configurations on the CPU (a remainder
+    # chunk included: 3 x 15 = 45 configurations is no multiple of the Panda's chunk); its
+    # values and gradients must equal plain autodiff of the gather formula.
+    import dataclasses
+    import os
+
+    from conftest import SHARED_MBM
+
+    from chomp_jax.robots.base import SELF_CHUNK_ENTRIES
+    from chomp_jax.robots.mujoco_robot import load_robot
+
+    folder = os.path.join(SHARED_MBM, name)
+    if not os.path.isdir(folder):
+        pytest.skip("MotionBenchMaker data missing")
+    robot, _ = load_robot(folder)
+    entries = robot.self_pairs.shape[0] if robot.self_blocks else robot.num_spheres ** 2
+    rows = max(1, SELF_CHUNK_ENTRIES // entries)
+    assert 45 % rows != 0 or rows == 1  # a remainder chunk, or one configuration per step
+    q = jax.random.uniform(jax.random.key(2), (3, 15, robot.dof), minval=robot.lower,
+                           maxval=robot.upper)
+    centers = jax.jit(robot.sphere_centers)(q)
+    gather = dataclasses.replace(robot, self_blocks=())
+    pairs = np.asarray(robot.self_pairs)
+
+    def ref(c):
+        return jax.vmap(jax.vmap(lambda x: _ref_cost(x, gather.radii, jnp.minimum(
+            0.1, gather.self_cap), pairs)))(c)
+
+    got = jax.jit(lambda c: robot.self_cost(c, 0.1, obstacle_potential))(centers)
+    np.testing.assert_allclose(np.asarray(got), np.asarray(jax.jit(ref)(centers)), rtol=1e-9,
+                               atol=1e-9)
+    assert np.sum(np.asarray(got) > 0) > 10
+    g = jax.jit(jax.grad(lambda c: jnp.sum(robot.self_cost(c, 0.1, obstacle_potential))))(
+        centers)
+    g_ref = jax.jit(jax.grad(lambda c: jnp.sum(ref(c))))(centers)
+    np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=1e-7, atol=1e-7)

@@ -186,11 +186,10 @@ def _chunked(fn: Callable[[jax.Array], jax.Array], centers: jax.Array,
         return fn(centers)
     lead = centers.shape[:-2]
     flat = centers.reshape((-1,) + centers.shape[-2:])
-    if jax.default_backend() != "cpu":
-        return jax.vmap(fn)(flat).reshape(lead)
     rows = max(1, SELF_CHUNK_ENTRIES // max(entries, 1))
-    out = jax.lax.map(fn, flat, batch_size=rows if 1 < rows < flat.shape[0] else None)
-    return out.reshape(lead)
+    if jax.default_backend() != "cpu" or rows >= flat.shape[0]:
+        return jax.vmap(fn)(flat).reshape(lead)
+    return jax.lax.map(fn, flat, batch_size=rows if rows > 1 else None).reshape(lead)
 
 
 MAX_SELF_BLOCKS = 32
