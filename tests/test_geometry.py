@@ -651,11 +651,11 @@ def test_pad_world_errors_and_mapping():
     np.testing.assert_allclose(np.asarray(p.boxes.rot[4]), np.eye(3))
 
 
-def test_world_distance_closed_form_gradients_cover_every_primitive():
-    # The centres-and-radii derivatives of world_distance come from geometry.planes' closed
-    # forms; they must equal plain autodiff of the minimum over obstacle_distances (first
-    # and second order) at points nearest to every kind of obstacle, inside and outside.
-    from chomp_jax.geometry.planes import GROUPS
+def test_world_distance_centre_derivatives_cover_every_primitive():
+    # The centres-and-radii derivatives of world_distance (the nearest obstacle's alone)
+    # must equal plain autodiff of the minimum over obstacle_distances (first and second
+    # order) at points nearest to every kind of obstacle, inside and outside.
+    from chomp_jax.geometry.distance import _GROUPS as GROUPS
 
     rng = np.random.default_rng(23)
     base = mixed_world(rng)

@@ -11,23 +11,16 @@ any formula runs (so NaN or degenerate padding cannot leak NaN into values or gr
 and report ``FAR``.
 
 ``world_distance`` (the nearest obstacle of each sphere) is the minimum over every
-sphere-obstacle pair, computed in the planes layout of ``geometry.planes``, and its
-derivatives (of any order, in the centres, radii or obstacle parameters) are those of each
-sphere's nearest obstacle alone: the reverse pass costs one gradient per sphere instead of
-one per sphere and obstacle.
+sphere-obstacle pair, and its derivatives (of any order, in the centres, radii or obstacle
+parameters) are those of each sphere's nearest obstacle alone: the reverse pass costs one
+primitive per sphere instead of one per sphere and obstacle.
 """
 
 from __future__ import annotations
 
-from functools import partial
-from typing import Any
-
 import jax
 import jax.numpy as jnp
-import numpy as np
-from jax.custom_derivatives import SymbolicZero
 
-from chomp_jax.geometry.planes import nearest_planes
 from chomp_jax.geometry.primitives import box_sdf_local, capsule_sdf_local, cylinder_sdf_local
 from chomp_jax.geometry.world import World
 from chomp_jax.numerics import safe_norm
@@ -191,16 +184,12 @@ _GROUPS = ("spheres", "boxes", "cylinders", "capsules", "planes")
 def world_distance(world: World, centers: jax.Array, radii: jax.Array) -> jax.Array:
     """Signed distance from each collision sphere to the nearest obstacle.
 
-    The value is the minimum over every sphere-obstacle pair of ``obstacle_distances``,
-    computed in the planes layout of ``geometry.planes`` (coordinates as separate arrays,
-    spheres on the minor axis). Its derivatives (a ``jax.custom_jvp``) are those of each
-    sphere's nearest obstacle alone, which is what differentiating the minimum gives away
-    from ties (at a tie, the first nearest obstacle's: one valid subgradient): in the centres
-    and radii the closed-form gradient of ``geometry.planes``; when obstacle parameters are
-    differentiated too, autodiff of the nearest obstacle's primitive. Reverse mode then
-    costs one gradient per sphere, not one per sphere and obstacle, and a call that is not
-    differentiated computes only the minimum; higher derivatives differentiate those
-    formulas.
+    The value is the minimum over every sphere-obstacle pair (``obstacle_distances``); the
+    derivatives (a ``jax.custom_jvp``) are those of each sphere's nearest obstacle alone,
+    evaluated again through autodiff, which is what differentiating the minimum gives away
+    from ties (at a tie, the first nearest obstacle's: one valid subgradient). Reverse mode
+    then costs one primitive per sphere, not one per sphere and obstacle, and a call that is
+    not differentiated computes only the minimum.
 
     Args:
       world: the obstacles (one world; ``jax.vmap`` over a stacked batch of worlds).
@@ -220,43 +209,18 @@ def world_distance(world: World, centers: jax.Array, radii: jax.Array) -> jax.Ar
 
 @jax.custom_jvp
 def _nearest_distance(world: World, centers: jax.Array, radii: jax.Array) -> jax.Array:
-    return nearest_planes(world, centers, radii, FAR)[0]
-
-
-def _is_zero(t: Any) -> bool:
-    return all(isinstance(x, SymbolicZero) for x in
-               jax.tree_util.tree_leaves(t, is_leaf=lambda x: isinstance(x, SymbolicZero)))
-
-
-def _instantiate(t: Any) -> Any:
-    """Symbolic-zero tangents as arrays (``float0`` for integer and boolean primals)."""
-    def one(x):
-        if not isinstance(x, SymbolicZero):
-            return x
-        if x.aval.dtype == jax.dtypes.float0:
-            return np.zeros(x.aval.shape, jax.dtypes.float0)
-        return jnp.zeros(x.aval.shape, x.aval.dtype)
-    return jax.tree_util.tree_map(one, t, is_leaf=lambda x: isinstance(x, SymbolicZero))
-
-
-@partial(_nearest_distance.defjvp, symbolic_zeros=True)
-def _nearest_distance_jvp(primals, tangents):
-    world, centers, radii = primals
-    world_dot, centers_dot, radii_dot = tangents
-    if _is_zero(world_dot):
-        # Centres and radii only (an optimizer's gradient): the closed-form spatial gradient
-        # of each sphere's nearest obstacle, in the planes layout.
-        value, grad = nearest_planes(world, centers, radii, FAR, with_grad=True)
-        tangent = jnp.zeros_like(value)
-        if not isinstance(centers_dot, SymbolicZero):
-            tangent = tangent + jnp.sum(grad * centers_dot, axis=-1)
-        if not isinstance(radii_dot, SymbolicZero):
-            tangent = tangent - jnp.where(value < FAR, radii_dot, 0.0)
-        return value, tangent
-    # Obstacle parameters too: autodiff of the nearest obstacle's primitive.
-    value = nearest_planes(world, centers, radii, FAR)[0]
     d = obstacle_distances(world, centers, radii)
     if d.shape[-1] == 0:
+        return jnp.full(d.shape[:-1], FAR, d.dtype)
+    return jnp.min(d, axis=-1)
+
+
+@_nearest_distance.defjvp
+def _nearest_distance_jvp(primals, tangents):
+    world, centers, radii = primals
+    d = obstacle_distances(world, centers, radii)
+    if d.shape[-1] == 0:
+        value = jnp.full(d.shape[:-1], FAR, d.dtype)
         return value, jnp.zeros_like(value)
     nearest = jnp.argmin(d, axis=-1)
 
@@ -273,5 +237,5 @@ def _nearest_distance_jvp(primals, tangents):
             offset += n
         return out
 
-    _, tangent = jax.jvp(selected, primals, _instantiate(tangents))
-    return value, tangent
+    _, tangent = jax.jvp(selected, primals, tangents)
+    return jnp.min(d, axis=-1), tangent
