@@ -12,6 +12,10 @@ and the whole CHOMP objective, next to reference layouts kept here for compariso
 * ``self_dense``: the self term on the dense S × S Gram layout (``Robot.self_cost``
   without ``self_blocks``; the Baxter's pairs have none, the Panda's do).
 
+``world+self`` is the two collision terms in one jitted function: more than the sum of the
+two alone where their batched intermediates outgrow the cache (``Robot.self_cost`` maps over
+cache-sized chunks of configurations for that reason; ``benchmarks/README.md``).
+
 The calls are interleaved (A, B, C, ... per repetition) so that machine load weighs on all
 alike; prints the median per term in ms, and each term's values against its reference.
 
@@ -75,6 +79,8 @@ def main() -> None:
         "world_min_autodiff": lambda t: jnp.sum(world_min_autodiff(prob, t, eps)),
         "self": lambda t: jnp.sum(self_collision_costs(prob, t, eps)),
         "self_dense": lambda t: jnp.sum(self_dense(prob, t, eps)),
+        "world+self": lambda t: jnp.sum(obstacle_costs(prob, t, eps))
+        + jnp.sum(self_collision_costs(prob, t, eps)),
         "objective": lambda t: planner.objective(ctx, t[1:-1]),
     }
     fns = {k: runtime.cpu_jit(jax.vmap(jax.value_and_grad(f))) for k, f in terms.items()}
