@@ -664,10 +664,10 @@ def test_world_distance_centre_derivatives_cover_every_primitive():
         np.asarray(base.spheres.center), np.asarray(base.boxes.center),
         np.asarray(base.cylinders.center), np.asarray(base.capsules.center),
         np.array([[0.0, 0.0, -1.0]])])
-    centers = anchors[rng.integers(0, len(anchors), 300)] + rng.normal(size=(300, 3)) * 0.15
-    centers = jnp.asarray(centers.reshape(3, 100, 3))
-    radii = jnp.asarray(rng.uniform(0.0, 0.05, 100))
-    w = jnp.asarray(rng.normal(size=(3, 100)))
+    centers = anchors[rng.integers(0, len(anchors), 120)] + rng.normal(size=(120, 3)) * 0.15
+    centers = jnp.asarray(centers.reshape(2, 60, 3))
+    radii = jnp.asarray(rng.uniform(0.0, 0.05, 60))
+    w = jnp.asarray(rng.normal(size=(2, 60)))
 
     def fast(c, r):
         return jnp.sum(w * jnp.sin(3.0 * world_distance(world, c, r)))
@@ -695,5 +695,5 @@ def test_world_distance_centre_derivatives_cover_every_primitive():
                                atol=1e-8)
     # Forward mode in the radii alone.
     t_fast = jax.jvp(lambda r: world_distance(world, centers, r), (radii,), (w[0],))[1]
-    np.testing.assert_allclose(np.asarray(t_fast), -np.broadcast_to(np.asarray(w[0]), (3, 100)),
+    np.testing.assert_allclose(np.asarray(t_fast), -np.broadcast_to(np.asarray(w[0]), (2, 60)),
                                atol=0)

@@ -138,8 +138,9 @@ def test_vmapped_kernel_equals_per_configuration_calls():
     xs = jnp.stack([_inputs(s, pairs)[0] for s in range(4)])
     _, r, eps = _inputs(0, pairs)
     batched = jax.jit(jax.vmap(jax.grad(kernel), in_axes=(0, None, None)))(xs, r, eps)
+    single = jax.jit(jax.grad(kernel))
     for k in range(4):
-        np.testing.assert_allclose(batched[k], jax.grad(kernel)(xs[k], r, eps), rtol=1e-12)
+        np.testing.assert_allclose(batched[k], single(xs[k], r, eps), rtol=1e-12)
 
 
 def test_coincident_centres_give_finite_gradients():
@@ -149,9 +150,10 @@ def test_coincident_centres_give_finite_gradients():
     i, j = pairs[:, 0], pairs[:, 1]
     sym = jnp.zeros((S, S)).at[i, j].set(1.0).at[j, i].set(1.0)
     eps_m = jnp.full((S, S), 0.1)
-    g = jax.grad(dense_pair_cost)(x, r, eps_m, sym, obstacle_potential)
-    b = jax.grad(block_pair_cost)(x, r, jnp.full((2,), 0.1), ((0, 2, 1, 2),),
-                                  obstacle_potential)
+    g = jax.jit(jax.grad(dense_pair_cost), static_argnums=4)(x, r, eps_m, sym,
+                                                             obstacle_potential)
+    b = jax.jit(jax.grad(block_pair_cost), static_argnums=(3, 4))(
+        x, r, jnp.full((2,), 0.1), ((0, 2, 1, 2),), obstacle_potential)
     assert np.all(np.isfinite(g)) and np.all(np.isfinite(b))
 
 
