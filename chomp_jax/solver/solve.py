@@ -100,6 +100,16 @@ the endpoints alone rarely bridges within its budget on an arm of many joints.""
 GLOBAL_GUIDED_FROM = 0
 """Index of the first search of a solve that is guided (``GLOBAL_GUIDED``; 0: all)."""
 
+GLOBAL_KEEP_LOCAL = 0
+"""Seeds a restart along a global path (``seeding="auto"``) keeps as they are: the ones of
+best coarse clearance at their waypoints (the candidate's ranking: the smallest world or
+self distance, with constraint terms the smaller of it and their g; non-finite seeds are
+never kept), at most ``num_seeds - 1`` of them. The others restart along the global path
+(its own waypoints first), their planner state re-initialised and their done, stall and
+non-finite flags cleared; kept seeds keep their state, flags and iteration counts. Local
+seeds that are still in collision when the first global stage runs may leave it a few
+blocks later; 0: every seed restarts along the path."""
+
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
 ``rrt.MAX_ITERATIONS``): the first one runs after ``AUTO_FIRST_BLOCK`` blocks, when the
@@ -291,9 +301,9 @@ def solve(
       seeding: static; where the seeds come from. ``"auto"`` (default): local seeds first;
         when after ``AUTO_FIRST_BLOCK`` blocks no seed is free even at its waypoints, or
         every ``AUTO_LATE_BLOCK`` blocks (since the start or the last restart) while none is
-        valid, all seeds restart along a new
-        global path (``chomp_jax.solver.rrt``; its edges checked at
-        ``GLOBAL_RESOLUTION_FACTOR * check_resolution``, its waypoints' path at
+        valid, all seeds (all but the ``GLOBAL_KEEP_LOCAL`` of best clearance at their
+        waypoints) restart along a new global path (``chomp_jax.solver.rrt``; its edges
+        checked at ``GLOBAL_RESOLUTION_FACTOR * check_resolution``, its waypoints' path at
         ``check_resolution``). Seeds along
         a global path are smoothed for ``GLOBAL_POLISH_BLOCKS`` blocks before a valid
         one ends the solve (the last valid one is returned); if none passes within
@@ -379,8 +389,9 @@ class Loop(NamedTuple):
     ``advance(s)`` is ``end(global_stage(s1) if need else s1)`` with ``s1, need =
     begin(s)``."""
     global_stage: Callable[[LoopState], LoopState]
-    """The global stage of ``seeding="auto"``: all seeds restart along a new global path
-    where one is found."""
+    """The global stage of ``seeding="auto"``: all seeds (all but the
+    ``GLOBAL_KEEP_LOCAL`` of best clearance at their waypoints) restart along a new global
+    path where one is found."""
     end: Callable[[LoopState], LoopState]
     """The block after the global stage (restarts of seeds stalled in collision)."""
 
@@ -478,6 +489,31 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         costs = jax.vmap(lambda t: polish_planner.objective(polish_ctx, t[1:-1]))(trajs)
         return jnp.where(jnp.isfinite(costs), costs, jnp.inf)
 
+    def seed_ranks(trajs, nonfinite):
+        # Per seed (S,): the coarse clearance at the waypoints and the candidate ranking
+        # (the smaller of it and the constraints' g at the waypoints where there are
+        # constraint terms); −inf for a non-finite seed.
+        coarse = jnp.where(nonfinite, -jnp.inf,
+                           jax.vmap(lambda t: min_clearance(problem, t))(trajs))
+        rank = coarse
+        if any(t.is_constraint for t in terms):
+            g = jax.vmap(lambda t: waypoint_constraint_min(terms, problem, t))(trajs)
+            rank = jnp.where(nonfinite, -jnp.inf, jnp.minimum(coarse, g))
+        return coarse, rank
+
+    def keep_local(s: LoopState, fresh: LoopState, num_keep: int) -> LoopState:
+        # ``fresh`` (every seed along the global path) with the ``num_keep`` seeds of ``s``
+        # of best ranking kept as they are; the replaced seeds take the path's seeds in
+        # order (the path's own waypoints first).
+        _, rank = seed_ranks(full(s.states.q), s.nonfinite)
+        order = jnp.argsort(-rank, stable=True)
+        keep = jnp.zeros(num_seeds, bool).at[order[:num_keep]].set(True) & ~s.nonfinite
+        slot = jnp.maximum(jnp.cumsum(~keep) - 1, 0)
+        along = jax.tree_util.tree_map(lambda x: x[slot], fresh.states)
+        return fresh._replace(
+            states=_where_seeds(keep, s.states, along), done=keep & s.done,
+            nonfinite=keep & s.nonfinite, stall=jnp.where(keep, s.stall, 0))
+
     def candidate_check(trajs, nonfinite, polishing=None, costs=None):
         # Fine-check only the seed with the best clearance at its waypoints: one seed's
         # check per block instead of every seed's. The loop stops right after a check, so
@@ -487,12 +523,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         # stage's trigger looks at the clearance alone (its search ignores the terms).
         # While polishing, the candidate is the seed of lowest objective among those that
         # can pass (rank ≥ 0), the best-ranked seed where none can.
-        coarse = jnp.where(nonfinite, -jnp.inf,
-                           jax.vmap(lambda t: min_clearance(problem, t))(trajs))
-        rank = coarse
-        if any(t.is_constraint for t in terms):
-            g = jax.vmap(lambda t: waypoint_constraint_min(terms, problem, t))(trajs)
-            rank = jnp.where(nonfinite, -jnp.inf, jnp.minimum(coarse, g))
+        coarse, rank = seed_ranks(trajs, nonfinite)
         cand = jnp.argmax(rank)
         if polishing is not None:
             free = rank >= 0.0
@@ -521,6 +552,10 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             nonfinite=jnp.zeros(num_seeds, bool), stall=jnp.zeros(num_seeds, jnp.int32),
             global_seeded=jnp.asarray(True), fallback=traj, fallback_check=check,
             restart_block=s.block, fallback_seed=jnp.asarray(-1, jnp.int32))
+        # Read at trace time, so a patched module constant is what the compile keeps.
+        num_keep = min(int(GLOBAL_KEEP_LOCAL), num_seeds - 1)
+        if num_keep > 0:
+            fresh = keep_local(s, fresh, num_keep)
         return jax.tree_util.tree_map(lambda a, b: jnp.where(found, a, b), fresh, s)
 
     def one_iteration(s: LoopState, it) -> tuple[LoopState, None]:
