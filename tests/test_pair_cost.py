@@ -159,9 +159,9 @@ def test_coincident_centres_give_finite_gradients():
 
 @pytest.mark.parametrize("name", ["panda", "baxter"])
 def test_robot_self_cost_over_chunked_batches_matches_the_gather_reference(name):
-    # Robot.self_cost runs a lax.map over chunks of configurations on the CPU (a remainder
-    # chunk included: 3 x 15 = 45 configurations is no multiple of the Panda's chunk); its
-    # values and gradients must equal plain autodiff of the gather formula.
+    # Robot.self_cost vmaps the Panda's 690 block pairs and maps (lax.map) over the Baxter's
+    # configurations one at a time (75 x 75 dense entries each, over half a chunk); both
+    # must equal plain autodiff of the gather formula in value and gradient.
     import dataclasses
     import os
 
@@ -175,8 +175,7 @@ def test_robot_self_cost_over_chunked_batches_matches_the_gather_reference(name)
         pytest.skip("MotionBenchMaker data missing")
     robot, _ = load_robot(folder)
     entries = robot.self_pairs.shape[0] if robot.self_blocks else robot.num_spheres ** 2
-    rows = max(1, SELF_CHUNK_ENTRIES // entries)
-    assert 45 % rows != 0 or rows == 1  # a remainder chunk, or one configuration per step
+    assert (2 * entries > SELF_CHUNK_ENTRIES) == (name == "baxter")  # the mapped layout
     q = jax.random.uniform(jax.random.key(2), (3, 15, robot.dof), minval=robot.lower,
                            maxval=robot.upper)
     centers = jax.jit(robot.sphere_centers)(q)

@@ -166,30 +166,30 @@ class Robot:
 
 
 SELF_CHUNK_ENTRIES = 8192
-"""Pair entries (per layout: P pairs, or S × S) that one step of the self-collision cost
-evaluates at once on the CPU: ``Robot.self_cost`` runs over its configurations in a
-``lax.map`` of steps of ``max(1, SELF_CHUNK_ENTRIES // entries)`` configurations (times
-whatever an outer ``jax.vmap`` adds), so the arrays of a step stay in a core's cache instead
-of streaming (configurations × S × S)-sized intermediates through memory
-(``benchmarks/README.md`` has the figures). A robot-independent choice: 32 KiB of float32 per
-array and configuration batch."""
+"""Pair entries (per layout: P pairs, or S × S) beyond half of which one configuration's
+self-collision cost runs alone per step on the CPU: ``Robot.self_cost`` then maps over its
+configurations (``lax.map``, times whatever an outer ``jax.vmap`` adds), so the arrays of a
+step stay in a core's cache instead of streaming (configurations × S × S)-sized
+intermediates through memory. Smaller layouts vectorise over the whole batch, where the map
+would cost compile time for no gain (``benchmarks/README.md`` has the figures). A
+robot-independent choice: 32 KiB of float32 per array and configuration batch."""
 
 
 def _chunked(fn: Callable[[jax.Array], jax.Array], centers: jax.Array,
              entries: int) -> jax.Array:
     """``fn`` (one configuration (S, 3) -> ()) over the leading axes of ``centers`` (..., S, 3).
 
-    On the CPU ``max(1, SELF_CHUNK_ENTRIES // entries)`` configurations per ``lax.map`` step;
-    elsewhere (an accelerator, whose many cores want one wide batch) a plain ``jax.vmap``.
+    On the CPU, with more than ``SELF_CHUNK_ENTRIES // 2`` entries per configuration, one
+    configuration per ``lax.map`` step; otherwise (or on an accelerator, whose many cores
+    want one wide batch) a plain ``jax.vmap``.
     """
     if centers.ndim == 2:
         return fn(centers)
     lead = centers.shape[:-2]
     flat = centers.reshape((-1,) + centers.shape[-2:])
-    rows = max(1, SELF_CHUNK_ENTRIES // max(entries, 1))
-    if jax.default_backend() != "cpu" or rows >= flat.shape[0]:
+    if jax.default_backend() != "cpu" or 2 * entries <= SELF_CHUNK_ENTRIES:
         return jax.vmap(fn)(flat).reshape(lead)
-    return jax.lax.map(fn, flat, batch_size=rows if rows > 1 else None).reshape(lead)
+    return jax.lax.map(fn, flat).reshape(lead)
 
 
 MAX_SELF_BLOCKS = 32
