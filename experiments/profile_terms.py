@@ -14,7 +14,7 @@ and the whole CHOMP objective, next to reference layouts kept here for compariso
 
 ``world+self`` is the two collision terms in one jitted function: more than the sum of the
 two alone where their batched intermediates outgrow the cache (``Robot.self_cost`` maps over
-cache-sized chunks of configurations for that reason; ``benchmarks/README.md``).
+configurations one at a time for that reason, ``SELF_MAP_ENTRIES``; ``benchmarks/README.md``).
 
 The calls are interleaved (A, B, C, ... per repetition) so that machine load weighs on all
 alike; prints the median per term in ms, and each term's values against its reference.

@@ -158,16 +158,16 @@ def test_coincident_centres_give_finite_gradients():
 
 
 @pytest.mark.parametrize("name", ["panda", "baxter"])
-def test_robot_self_cost_over_chunked_batches_matches_the_gather_reference(name):
+def test_robot_self_cost_vmapped_and_mapped_matches_the_gather_reference(name):
     # Robot.self_cost vmaps the Panda's 690 block pairs and maps (lax.map) over the Baxter's
-    # configurations one at a time (75 x 75 dense entries each, over half a chunk); both
+    # configurations one at a time (75 x 75 dense entries each, over SELF_MAP_ENTRIES); both
     # must equal plain autodiff of the gather formula in value and gradient.
     import dataclasses
     import os
 
     from conftest import SHARED_MBM
 
-    from chomp_jax.robots.base import SELF_CHUNK_ENTRIES
+    from chomp_jax.robots.base import SELF_MAP_ENTRIES
     from chomp_jax.robots.mujoco_robot import load_robot
 
     folder = os.path.join(SHARED_MBM, name)
@@ -175,7 +175,7 @@ def test_robot_self_cost_over_chunked_batches_matches_the_gather_reference(name)
         pytest.skip("MotionBenchMaker data missing")
     robot, _ = load_robot(folder)
     entries = robot.self_pairs.shape[0] if robot.self_blocks else robot.num_spheres ** 2
-    assert (2 * entries > SELF_CHUNK_ENTRIES) == (name == "baxter")  # the mapped layout
+    assert (entries > SELF_MAP_ENTRIES) == (name == "baxter")  # the mapped layout
     q = jax.random.uniform(jax.random.key(2), (3, 15, robot.dof), minval=robot.lower,
                            maxval=robot.upper)
     centers = jax.jit(robot.sphere_centers)(q)

@@ -162,24 +162,24 @@ class Robot:
             def one(x):
                 return dense_pair_cost(x, radii, eps_m, sym, potential)
             entries = s * s
-        return _chunked(one, centers, entries)
+        return _mapped(one, centers, entries)
 
 
-SELF_CHUNK_ENTRIES = 8192
-"""Pair entries (per layout: P pairs, or S × S) beyond half of which one configuration's
-self-collision cost runs alone per step on the CPU: ``Robot.self_cost`` then maps over its
-configurations (``lax.map``, times whatever an outer ``jax.vmap`` adds), so the arrays of a
-step stay in a core's cache instead of streaming (configurations × S × S)-sized
-intermediates through memory. Smaller layouts vectorise over the whole batch, where the map
-would cost compile time for no gain (``benchmarks/README.md`` has the figures). A
-robot-independent choice: 32 KiB of float32 per array and configuration batch."""
+SELF_MAP_ENTRIES = 4096
+"""Pair entries per configuration (per layout: P pairs, or S × S) above which
+``Robot.self_cost`` runs one configuration per step on the CPU (``lax.map``, times whatever
+an outer ``jax.vmap`` adds): the arrays of a step stay in a core's cache instead of
+streaming (configurations × S × S)-sized intermediates through memory. Smaller layouts
+vectorise over the whole batch, where the map would cost compile time for no gain
+(``benchmarks/README.md`` has the figures). A robot-independent choice: 16 KiB of float32
+per array and configuration."""
 
 
-def _chunked(fn: Callable[[jax.Array], jax.Array], centers: jax.Array,
-             entries: int) -> jax.Array:
+def _mapped(fn: Callable[[jax.Array], jax.Array], centers: jax.Array,
+            entries: int) -> jax.Array:
     """``fn`` (one configuration (S, 3) -> ()) over the leading axes of ``centers`` (..., S, 3).
 
-    On the CPU, with more than ``SELF_CHUNK_ENTRIES // 2`` entries per configuration, one
+    On the CPU, with more than ``SELF_MAP_ENTRIES`` entries per configuration, one
     configuration per ``lax.map`` step; otherwise (or on an accelerator, whose many cores
     want one wide batch) a plain ``jax.vmap``.
     """
@@ -187,7 +187,7 @@ def _chunked(fn: Callable[[jax.Array], jax.Array], centers: jax.Array,
         return fn(centers)
     lead = centers.shape[:-2]
     flat = centers.reshape((-1,) + centers.shape[-2:])
-    if jax.default_backend() != "cpu" or 2 * entries <= SELF_CHUNK_ENTRIES:
+    if jax.default_backend() != "cpu" or entries <= SELF_MAP_ENTRIES:
         return jax.vmap(fn)(flat).reshape(lead)
     return jax.lax.map(fn, flat).reshape(lead)
 
