@@ -60,16 +60,27 @@ class ChainKinematics:
     host: object = static_field(default=None)
 
 
-def _axis_angle(axis: jax.Array, angle: jax.Array) -> jax.Array:
-    """Rotation matrix about a unit axis (Rodrigues)."""
-    x, y, z = axis[0], axis[1], axis[2]
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    t = 1.0 - c
-    return jnp.array([
-        [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
-        [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
-        [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
-    ])
+LEVI_CIVITA = np.zeros((3, 3, 3))
+LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
+LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
+
+
+def axis_angle_terms(axis: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The angle-independent parts of Rodrigues' formula for unit axes.
+
+    R(θ) = cos θ I + sin θ [a]× + (1 − cos θ) a aᵀ. Assembling R from these two matrices
+    takes a few operations per joint; a 3 x 3 matrix built entry by entry took tens, and
+    the traced program of a solve holds many kinematics calls (cost, gradient, checks,
+    search), so that made most of its operations and of its compile time.
+
+    Args:
+      axis: (J, 3) unit axes.
+
+    Returns:
+      ``([a]×, a aᵀ)``, each (J, 3, 3).
+    """
+    skew = -jnp.einsum("ijk,nk->nij", jnp.asarray(LEVI_CIVITA, axis.dtype), axis)
+    return skew, axis[:, :, None] * axis[:, None, :]
 
 
 def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
@@ -83,20 +94,29 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
       (S, 3) world positions of the collision spheres.
     """
     dtype = q.dtype
+    joints = [jt for body in params.body_joints for jt in body]
+    jid = np.asarray([j for j, _, _ in joints], dtype=np.int32)
+    qid = np.asarray([qi for _, _, qi in joints], dtype=np.int32)
+    value = q[qid] - params.jnt_ref.astype(dtype)[jid]  # (J,) joint displacements
+    cos, sin = jnp.cos(value), jnp.sin(value)
+    axes = params.jnt_axis.astype(dtype)[jid]
+    anchors = params.jnt_anchor.astype(dtype)[jid]
+    skew, outer = axis_angle_terms(axes)
+    eye = jnp.eye(3, dtype=dtype)
     pos = [jnp.zeros(3, dtype)]
     rot = [jnp.eye(3, dtype=dtype)]
+    k = 0
     for b, p in enumerate(params.parent):
         x = pos[p] + rot[p] @ params.body_pos[b].astype(dtype)
         r = rot[p] @ params.body_rot[b].astype(dtype)
-        for j, is_hinge, qi in params.body_joints[b]:
-            value = q[qi] - params.jnt_ref[j].astype(dtype)
-            axis = params.jnt_axis[j].astype(dtype)
+        for _, is_hinge, _ in params.body_joints[b]:
             if is_hinge:
-                anchor = x + r @ params.jnt_anchor[j].astype(dtype)
-                r = r @ _axis_angle(axis, value)
-                x = anchor - r @ params.jnt_anchor[j].astype(dtype)
+                anchor = x + r @ anchors[k]
+                r = r @ (cos[k] * eye + sin[k] * skew[k] + (1.0 - cos[k]) * outer[k])
+                x = anchor - r @ anchors[k]
             else:
-                x = x + r @ axis * value
+                x = x + r @ axes[k] * value[k]
+            k += 1
         pos.append(x)
         rot.append(r)
     frame = np.asarray(params.geom_body, dtype=np.int32)

@@ -39,7 +39,7 @@ import numpy as np
 
 from chomp_jax.numerics import safe_norm
 from chomp_jax.robots.base import Robot
-from chomp_jax.robots.chain import JOINT_TYPES
+from chomp_jax.robots.chain import JOINT_TYPES, LEVI_CIVITA
 from chomp_jax.robots.planar import PlanarArmParams
 from chomp_jax.robots.point import POINT_LINK, is_point_robot
 from chomp_jax.robots.robot_model import RobotModel, robot_model_of
@@ -203,15 +203,14 @@ def _builtin_poses(robot: Robot, kind: str, q: jax.Array) -> tuple[jax.Array, ja
 
 
 def _axis_angle(axis: np.ndarray, angle: jax.Array) -> jax.Array:
-    """(3, 3) rotation about a constant unit axis by a traced angle (Rodrigues)."""
-    x, y, z = (float(v) for v in axis)
+    """(3, 3) rotation about a constant unit axis by a traced angle (Rodrigues).
+
+    Assembled from constant matrices in a few operations (as ``chain.axis_angle_terms``).
+    """
+    a = np.asarray(axis, float)
+    skew, outer = -np.einsum("ijk,k->ij", LEVI_CIVITA, a), np.outer(a, a)
     c, s = jnp.cos(angle), jnp.sin(angle)
-    t = 1.0 - c
-    return jnp.stack([
-        jnp.stack([t * x * x + c, t * x * y - s * z, t * x * z + s * y]),
-        jnp.stack([t * x * y + s * z, t * y * y + c, t * y * z - s * x]),
-        jnp.stack([t * x * z - s * y, t * y * z + s * x, t * z * z + c]),
-    ])
+    return c * np.eye(3) + s * skew + (1.0 - c) * outer
 
 
 def _compose(tree: LinkTree, bodies: tuple[int, ...], q: jax.Array):
