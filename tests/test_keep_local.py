@@ -2,7 +2,8 @@
 
 References: each seed's clearance at its waypoints in NumPy (a point beside one disc), and
 the same global stage with no seed kept (every seed along the path, in order), whose seeds
-the replaced ones must be.
+the replaced ones must be. (The solve's default keeps ``GLOBAL_KEEP_LOCAL`` seeds; the
+whole-solve tests of the global stage, ``test_global_seeding``, run with it.)
 """
 
 import dataclasses
@@ -65,7 +66,8 @@ def test_restart_keeps_the_seeds_of_best_clearance(monkeypatch):
     problem = seed_point2d()
     key = jax.random.PRNGKey(0)
     before = _state_before_global(problem, key)
-    got = _global_stage(monkeypatch, NUM_KEEP)(problem, PLANNER, key, before)
+    stage = _global_stage(monkeypatch, NUM_KEEP)
+    got = stage(problem, PLANNER, key, before)
     ref = _global_stage(monkeypatch, 0)(problem, PLANNER, key, before)
     assert bool(ref.global_seeded)  # the search found a path: the seeds were replaced
     assert not np.any(np.asarray(before.nonfinite))
@@ -101,7 +103,7 @@ def test_restart_keeps_the_seeds_of_best_clearance(monkeypatch):
     # Vmapped over lanes (as the work queue runs the global stage): each lane is its own.
     key2 = jax.random.PRNGKey(1)
     before2 = _state_before_global(problem, key2)
-    one2 = _global_stage(monkeypatch, NUM_KEEP)(problem, PLANNER, key2, before2)
+    one2 = stage(problem, PLANNER, key2, before2)
     monkeypatch.setattr(solve_module, "GLOBAL_KEEP_LOCAL", NUM_KEEP)
     vm = jax.jit(jax.vmap(cj.solve_stepper(**OPTIONS).global_stage,
                           in_axes=(None, None, 0, 0)))
@@ -111,15 +113,3 @@ def test_restart_keeps_the_seeds_of_best_clearance(monkeypatch):
         for a, b in zip(jax.tree_util.tree_leaves(lanes), jax.tree_util.tree_leaves(want),
                         strict=True):
             np.testing.assert_allclose(np.asarray(a)[lane], np.asarray(b), rtol=0, atol=1e-12)
-
-
-def test_keep_zero_is_the_unpatched_solve(monkeypatch):
-    problem = seed_point2d()
-    key = jax.random.PRNGKey(0)
-    want = jax.jit(lambda p, pl, k: cj.solve(p, pl, k, **OPTIONS))(problem, PLANNER, key)
-    monkeypatch.setattr(solve_module, "GLOBAL_KEEP_LOCAL", 0)
-    got = jax.jit(lambda p, pl, k: cj.solve(p, pl, k, **OPTIONS))(problem, PLANNER, key)
-    assert bool(want.global_seeded)
-    for a, b in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want),
-                    strict=True):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -100,15 +100,18 @@ the endpoints alone rarely bridges within its budget on an arm of many joints.""
 GLOBAL_GUIDED_FROM = 0
 """Index of the first search of a solve that is guided (``GLOBAL_GUIDED``; 0: all)."""
 
-GLOBAL_KEEP_LOCAL = 0
+GLOBAL_KEEP_LOCAL = 4
 """Seeds a restart along a global path (``seeding="auto"``) keeps as they are: the ones of
 best coarse clearance at their waypoints (the candidate's ranking: the smallest world or
 self distance, with constraint terms the smaller of it and their g; non-finite seeds are
 never kept), at most ``num_seeds - 1`` of them. The others restart along the global path
 (its own waypoints first), their planner state re-initialised and their done, stall and
 non-finite flags cleared; kept seeds keep their state, flags and iteration counts. Local
-seeds that are still in collision when the first global stage runs may leave it a few
-blocks later; 0: every seed restarts along the path."""
+seeds that are still in collision when the first global stage runs often leave it a few
+blocks later, so discarding all of them for the path's loses those; 0: every seed
+restarts along the path. Four (a quarter of the 16 seeds of the MotionBenchMaker configs):
+on all 300 MotionBenchMaker Baxter problems, 4 solved 236 of the 245 feasible against 232
+with 0 (benchmarks/README, "Restarts that keep the best local seeds")."""
 
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
