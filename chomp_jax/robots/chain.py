@@ -63,6 +63,7 @@ class ChainKinematics:
 LEVI_CIVITA = np.zeros((3, 3, 3))
 LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
 LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
+"""(3, 3, 3) Levi-Civita symbol ε_ijk: the cross-product matrix of a is [a]×_ij = −ε_ijk a_k."""
 
 
 def axis_angle_terms(axis: jax.Array) -> tuple[jax.Array, jax.Array]:
