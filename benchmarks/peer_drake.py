@@ -1,18 +1,21 @@
-"""Peer: Drake's ``KinematicTrajectoryOptimization`` (SNOPT) on the project's MBM Panda problems.
+"""Peer: Drake's ``KinematicTrajectoryOptimization`` (SNOPT) on the project's MBM problems.
 
 Used by ``benchmarks/peers.py`` (planner ``drake``, its own process); Drake (PyPI ``drake``,
 the ``peers`` extra) is never a dependency of chomp_jax.
 
 Model, built per problem from the project's own data (no Drake-specific robot files):
 
-* the robot: ``panda_spherized.urdf`` from ``$CHOMP_JAX_DATA`` (its ``<visual>`` meshes,
-  absent from the data, stripped), i.e. the same 59 collision spheres the judge uses,
-  ``panda_link0`` welded to the world; self-collision only between the link pairs the
-  project checks (``RobotModel.self_pairs``: every other pair of bodies filtered);
+* the robot: the URDF the project loaded (``RobotModel.urdf_path``, e.g.
+  ``panda_spherized.urdf`` from ``$CHOMP_JAX_DATA``; its ``<visual>`` meshes, absent from
+  the data, stripped), i.e. the same collision spheres the judge uses, its root link welded
+  to the world, movable joints outside the planned ones fixed at zero (where the project
+  holds them); self-collision only between the link pairs the project checks
+  (``RobotModel.self_pairs``: every other pair of bodies filtered). Drake orders its
+  positions by its own joint indices: configurations are mapped by joint name;
 * obstacles: the ``World``'s real boxes, cylinders, spheres (and capsules) as anchored Drake
   shapes of the same size and pose. Drake has true cylinders: no approximation.
 
-Program (Drake's trajectory-optimization tutorial, with the Panda's URDF limits): a cubic
+Program (Drake's trajectory-optimization tutorial, with the robot's URDF limits): a cubic
 B-spline (``DRAKE_CONTROL_POINTS`` control points, order 4) in s ∈ [0, 1] with a free duration, path
 length + duration costs, position and URDF velocity bounds, duration in [0.5, 5] s, start
 and goal positions and zero end velocities; then
@@ -45,13 +48,31 @@ DRAKE_CONTROL_POINTS = 12
 OUTPUT_SAMPLES = 64
 
 
-def _urdf_text(path: Any) -> str:
-    text = open(path, encoding="utf-8").read()
-    return re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
+MOVABLE = ("revolute", "continuous", "prismatic")
 
 
-def build(robot_dir: Any, robot_model: Any, world: Any) -> dict[str, Any]:
-    """A Drake plant of the spherized Panda and the world's obstacles (module docstring)."""
+def _urdf_text(path: Any, joint_names: Any) -> tuple[str, str]:
+    """The URDF without ``<visual>``, joints not in ``joint_names`` fixed; its root link."""
+    import xml.etree.ElementTree as ET
+
+    text = re.sub(r"<visual>.*?</visual>", "", open(path, encoding="utf-8").read(), flags=re.S)
+    root = ET.fromstring(text)
+    keep = set(joint_names)
+    for joint in root.findall("joint"):
+        if joint.get("type") in MOVABLE and joint.get("name") not in keep:
+            joint.set("type", "fixed")
+    children = {j.find("child").get("link") for j in root.findall("joint")}
+    (base,) = [link.get("name") for link in root.findall("link")
+               if link.get("name") not in children]
+    return ET.tostring(root, encoding="unicode"), base
+
+
+def build(robot_model: Any, world: Any) -> dict[str, Any]:
+    """A Drake plant of the spherized robot and the world's obstacles (module docstring).
+
+    ``index``: Drake's position index of each of the project's joints (``to_drake``,
+    ``from_drake``).
+    """
     from pydrake.geometry import (
         Box,
         Capsule,
@@ -67,8 +88,9 @@ def build(robot_dir: Any, robot_model: Any, world: Any) -> dict[str, Any]:
     logging.getLogger("drake").setLevel(logging.ERROR)  # URDF tags Drake ignores
     builder = RobotDiagramBuilder(time_step=0.0)
     plant = builder.plant()
-    builder.parser().AddModelsFromString(_urdf_text(robot_dir / "panda_spherized.urdf"), "urdf")
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("panda_link0"))
+    text, base = _urdf_text(robot_model.urdf_path, robot_model.joint_names)
+    builder.parser().AddModelsFromString(text, "urdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base))
     friction = CoulombFriction(0.9, 0.8)
 
     def add(name: str, rot: Any, pos: Any, shape: Any) -> None:
@@ -121,12 +143,30 @@ def build(robot_dir: Any, robot_model: Any, world: Any) -> dict[str, Any]:
     sg.collision_filter_manager().Apply(decl)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
+    index = np.array([plant.GetJointByName(n).position_start() for n in robot_model.joint_names])
+    if plant.num_positions() != len(index) or len(set(index)) != len(index):
+        raise ValueError(f"Drake's plant has {plant.num_positions()} positions, the project "
+                         f"plans {len(index)} joints")
     return {
         "diagram": diagram,
         "plant": plant,
         "context": context,
         "plant_context": plant.GetMyMutableContextFromRoot(context),
+        "index": index,
     }
+
+
+def to_drake(model: dict[str, Any], q: np.ndarray) -> np.ndarray:
+    """A configuration (or a (..., dof) stack) in the project's joint order, in Drake's."""
+    q = np.asarray(q, np.float64)
+    out = np.empty_like(q)
+    out[..., model["index"]] = q
+    return out
+
+
+def from_drake(model: dict[str, Any], x: np.ndarray) -> np.ndarray:
+    """Drake's positions (or a (..., dof) stack) in the project's joint order."""
+    return np.asarray(x, np.float64)[..., model["index"]]
 
 
 def distances(model: dict[str, Any], q: np.ndarray, within: float = 0.5) -> tuple[float, float]:
@@ -240,40 +280,30 @@ def solve_problem(
     return out
 
 
-def plan_set(
-    sets: dict[str, int | None], args: Any, load_set: Any, set_robots: dict[str, str]
-) -> dict[str, Any]:
-    """Plan every problem of the Panda sets (``peers.py``'s worker protocol and loader)."""
+def plan_set(sets: dict[str, int | None], args: Any, load_set: Any) -> dict[str, Any]:
+    """Plan every problem of the sets (``peers.py``'s worker protocol and loader)."""
     logging.getLogger("drake").setLevel(logging.ERROR)  # URDF tags Drake ignores
-    from chomp_jax.data import mbm_root
     from chomp_jax.timing import load_limits
 
     rows, skipped_sets = [], {}
     for ps_name, limit in sets.items():
-        robot_name = set_robots[ps_name]
-        if robot_name != "panda":
-            skipped_sets[ps_name] = (
-                "the Drake model is set up for the Panda only (the Baxter "
-                "URDF's head and gripper joints, which the project holds "
-                "fixed, would have to be welded at the same values)"
-            )
-            continue
         robot, model, probs = load_set(ps_name, limit, np.float64)
-        lim = load_limits(
-            mbm_root() / "panda" / "panda.urdf", joint_names=robot.joint_names, missing="unbounded"
-        )
+        lim = load_limits(model.urdf_path, joint_names=robot.joint_names, missing="unbounded")
         vel = np.asarray(lim.velocity, np.float64)
         lower, upper = np.asarray(model.lower, np.float64), np.asarray(model.upper, np.float64)
         for idx, (scene, p) in enumerate(probs):
             t0 = time.perf_counter()
-            dm = build(mbm_root() / "panda", model, p.world)
+            dm = build(model, p.world)
             build_s = time.perf_counter() - t0
             start, goal = np.asarray(p.start, np.float64), np.asarray(p.goal, np.float64)
             lo = np.minimum(lower, np.minimum(start, goal))
             hi = np.maximum(upper, np.maximum(start, goal))
+            d = [to_drake(dm, v) for v in (start, goal, lo, hi, vel)]
             r = solve_problem(
-                dm, start, goal, lo, hi, vel, args.drake_time_limit, np.random.default_rng(idx)
+                dm, *d, args.drake_time_limit, np.random.default_rng(idx)
             )
+            if r["path"] is not None:
+                r["path"] = from_drake(dm, r["path"]).tolist()
             rows.append(
                 {
                     "problem_set": ps_name,
@@ -287,7 +317,7 @@ def plan_set(
                         "attempts": r["attempts"],
                         "build_s": build_s,
                         "drake_duration_s": r.get("drake_duration_s"),
-                        "start_min_distance": min_distance(dm, start),
+                        "start_min_distance": min_distance(dm, d[0]),
                     },
                 }
             )

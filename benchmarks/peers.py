@@ -259,7 +259,7 @@ def plan_drake(sets: dict[str, int | None], args: argparse.Namespace) -> dict[st
     sys.path.insert(0, str(HERE))
     from peer_drake import plan_set
 
-    return plan_set(sets, args, load_set, {k: v[0] for k, v in SETS.items()})
+    return plan_set(sets, args, load_set)
 
 
 def worker(args: argparse.Namespace) -> int:

@@ -42,26 +42,36 @@ def test_polyline_duration_is_rest_to_rest_per_segment():
     assert got == pytest.approx(want, rel=5e-3)
 
 
-def test_drake_model_distances_equal_the_judge():
+@pytest.mark.parametrize("problem_set", ["panda_easy", "baxter"])
+def test_drake_model_distances_equal_the_judge(problem_set):
     pytest.importorskip("pydrake")
     import jax
     import peer_drake
     import peers
 
     from chomp_jax.collision.check import check_trajectory_mujoco
-    from chomp_jax.data import mbm_root
 
     with jax.enable_x64(True):
-        _, model, probs = peers.load_set("panda_easy", 1, np.float64)
-    ((_, prob),) = [sp for sp in probs if sp[0] == "box"]
-    dm = peer_drake.build(mbm_root() / "panda", model, prob.world)
+        _, model, probs = peers.load_set(problem_set, 1, np.float64)
+    _, prob = probs[0]
+    dm = peer_drake.build(model, prob.world)
+    # Drake's positions are its own joint order; the model maps them by name.
+    np.testing.assert_array_equal(
+        peer_drake.from_drake(dm, peer_drake.to_drake(dm, np.arange(model.dof))),
+        np.arange(model.dof))
     start, goal = np.asarray(prob.start), np.asarray(prob.goal)
-    qs = start + np.linspace(0.0, 1.0, 5)[:, None] * (goal - start)
+    line = start + np.linspace(0.0, 1.0, 5)[:, None] * (goal - start)
+    spread = np.random.default_rng(0).uniform(model.lower, model.upper, (5, model.dof))
     seen = []
-    for q in qs:
+    for k, q in enumerate(np.concatenate([line, spread])):
         chk = check_trajectory_mujoco(model, prob.world, q[None], distmax=0.5)
-        world, self_ = peer_drake.distances(dm, q)
-        assert world == pytest.approx(chk["world_min"], abs=1e-6)
-        assert self_ == pytest.approx(chk["self_min"], abs=1e-6)
-        seen.append(world)
+        world, self_ = peer_drake.distances(dm, peer_drake.to_drake(dm, q))
+        assert self_ == pytest.approx(min(chk["self_min"], 0.5), abs=1e-6)
+        seen.append(self_)
+        if k < len(line):
+            # Along the line only: far from it the judge's nearest world pair may be a
+            # sphere of the base, which Drake welds to the world and never pairs with the
+            # (also welded) obstacles, a distance no motion changes.
+            assert world == pytest.approx(chk["world_min"], abs=1e-6)
+            seen.append(world)
     assert min(seen) < 0.0 < max(seen)  # contacts and free configurations both compared
