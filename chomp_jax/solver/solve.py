@@ -150,6 +150,9 @@ class LoopState(NamedTuple):
       nonfinite: (S,) seeds that produced a non-finite cost or iterate.
       check: ``Check`` of the last fine-checked candidate.
       candidate: () int32 index of that candidate seed.
+      ranks: (S,) every seed's ranking at that check (its coarse clearance at the waypoints,
+        with constraint terms the smaller of it and their g; −inf where non-finite), which
+        picked the candidate and picks the seeds a global restart keeps.
       iterations: (S,) accepted iterations per seed.
       history: (I, S) cost per iteration and seed (NaN where not accepted).
       key: PRNG key of the loop.
@@ -179,6 +182,7 @@ class LoopState(NamedTuple):
     nonfinite: jax.Array
     check: Check
     candidate: jax.Array
+    ranks: jax.Array
     iterations: jax.Array
     history: jax.Array
     key: jax.Array
@@ -492,24 +496,11 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         costs = jax.vmap(lambda t: polish_planner.objective(polish_ctx, t[1:-1]))(trajs)
         return jnp.where(jnp.isfinite(costs), costs, jnp.inf)
 
-    def seed_ranks(trajs, nonfinite):
-        # Per seed (S,): the coarse clearance at the waypoints and the candidate ranking
-        # (the smaller of it and the constraints' g at the waypoints where there are
-        # constraint terms); −inf for a non-finite seed.
-        coarse = jnp.where(nonfinite, -jnp.inf,
-                           jax.vmap(lambda t: min_clearance(problem, t))(trajs))
-        rank = coarse
-        if any(t.is_constraint for t in terms):
-            g = jax.vmap(lambda t: waypoint_constraint_min(terms, problem, t))(trajs)
-            rank = jnp.where(nonfinite, -jnp.inf, jnp.minimum(coarse, g))
-        return coarse, rank
-
     def keep_local(s: LoopState, fresh: LoopState, num_keep: int) -> LoopState:
         # ``fresh`` (every seed along the global path) with the ``num_keep`` seeds of ``s``
-        # of best ranking kept as they are; the replaced seeds take the path's seeds in
-        # order (the path's own waypoints first).
-        _, rank = seed_ranks(full(s.states.q), s.nonfinite)
-        order = jnp.argsort(-rank, stable=True)
+        # of best ranking (that of this block's candidate check) kept as they are; the
+        # replaced seeds take the path's seeds in order (the path's own waypoints first).
+        order = jnp.argsort(-s.ranks, stable=True)
         keep = jnp.zeros(num_seeds, bool).at[order[:num_keep]].set(True) & ~s.nonfinite
         slot = jnp.maximum(jnp.cumsum(~keep) - 1, 0)
         along = jax.tree_util.tree_map(lambda x: x[slot], fresh.states)
@@ -526,7 +517,12 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         # stage's trigger looks at the clearance alone (its search ignores the terms).
         # While polishing, the candidate is the seed of lowest objective among those that
         # can pass (rank ≥ 0), the best-ranked seed where none can.
-        coarse, rank = seed_ranks(trajs, nonfinite)
+        coarse = jnp.where(nonfinite, -jnp.inf,
+                           jax.vmap(lambda t: min_clearance(problem, t))(trajs))
+        rank = coarse
+        if any(t.is_constraint for t in terms):
+            g = jax.vmap(lambda t: waypoint_constraint_min(terms, problem, t))(trajs)
+            rank = jnp.where(nonfinite, -jnp.inf, jnp.minimum(coarse, g))
         cand = jnp.argmax(rank)
         if polishing is not None:
             free = rank >= 0.0
@@ -535,7 +531,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         check = fine_check(problem, trajs[cand], check_resolution, check_points,
                            max_check_chunks, curve, terms)
         return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
-                coarse[cand])
+                coarse[cand], rank)
 
     def restart_globally(s: LoopState) -> LoopState:
         first = s.attempts == 0
@@ -589,8 +585,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         if polish_blocks:
             polishing = s.first_block >= 0
             costs = objectives(trajs)
-            check, cand, coarse = candidate_check(trajs, s.nonfinite, polishing, costs)
-            s = s._replace(block=s.block + 1, check=check, candidate=cand)
+            check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite, polishing, costs)
+            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks)
             # The first valid candidate starts the polishing; later valid candidates of
             # lower objective replace the best one.
             first = check.valid & ~polishing
@@ -605,8 +601,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                 first_cost=jnp.where(first, costs[cand], s.first_cost),
                 first_block=jnp.where(first, s.block, s.first_block))
         else:
-            check, cand, coarse = candidate_check(trajs, s.nonfinite)
-            s = s._replace(block=s.block + 1, check=check, candidate=cand)
+            check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite)
+            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks)
         if seeding != "local":
             # Along a global path, a valid candidate is kept while the optimizer goes on
             # smoothing (the path's corners are still in it) for GLOBAL_POLISH_BLOCKS.
@@ -678,7 +674,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         return LoopState(
             block=jnp.asarray(0), states=init(first), done=jnp.zeros(num_seeds, bool),
             nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype, len(terms)),
-            candidate=jnp.zeros((), jnp.int32), iterations=jnp.zeros(num_seeds, jnp.int32),
+            candidate=jnp.zeros((), jnp.int32), ranks=jnp.full(num_seeds, -jnp.inf, dtype),
+            iterations=jnp.zeros(num_seeds, jnp.int32),
             history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
             stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
             fallback_check=fallback_check0, restart_block=jnp.asarray(0),
