@@ -1,4 +1,4 @@
-"""A real hyperparameter sweep on MotionBenchMaker Panda problems, and its throughput.
+"""A real hyperparameter sweep on MotionBenchMaker problems (Panda by default), and its throughput.
 
 Runs ``chomp-jax sweep configs/sweep_mbm_panda.yaml`` (CHOMP, step size x obstacle weight x
 clearance) on the problems of the chosen scenes (default box, bookshelf_small, table_pick:
@@ -26,6 +26,9 @@ status) equals the loop's.
       --throughput-limit 2 --out runs/sweep_scale_small                     # reduced
   python experiments/sweep_scale.py --throughput-only --grid-size 4,2,2 --throughput-limit 2
   python experiments/sweep_scale.py --config configs/sweep_point2d.yaml --widths 1,4
+  python experiments/sweep_scale.py --robot baxter --no-throughput \\
+      --scenes bookshelf_tall_easy,bookshelf_tall_medium,bookshelf_tall_hard \\
+      --set timing.enabled=false --main-mode local --workers 1 --out runs/sweep_baxter
 """
 
 from __future__ import annotations
@@ -261,6 +264,13 @@ def main() -> None:
                          "its own problems and grid; then no best-10 sweep runs)")
     ap.add_argument("--throughput-only", action="store_true",
                     help="skip the best-10 sweep")
+    ap.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="KEY=VALUE",
+                    help="config override of the best-10 sweep and the throughput run "
+                         "(repeatable), e.g. timing.enabled=false for a robot without a "
+                         "limits file")
+    ap.add_argument("--no-throughput", action="store_true",
+                    help="only the best-10 sweep")
     ap.add_argument("--main-mode", default="loop", choices=MODES,
                     help="engine (queue, vmap, loop) or executor (local, ray: --workers, "
                          "loop engine) of the best-10 sweep")
@@ -269,7 +279,7 @@ def main() -> None:
     sizes = [int(x) for x in args.grid_size.split(",")]
     grid = {k: v[:n] for (k, v), n in zip(GRID.items(), sizes, strict=True)}
     tlimit = args.throughput_limit if args.throughput_limit is not None else args.limit
-    sets = [f"sweep.chunk_size={args.chunk_size}"]
+    sets = [f"sweep.chunk_size={args.chunk_size}", *args.overrides]
     if args.config == CONFIG:
         os.makedirs(args.out, exist_ok=True)
         folder = problem_folder(os.path.abspath(args.out), args.robot, args.scenes.split(","))
@@ -278,6 +288,8 @@ def main() -> None:
             common = [x for s in sets for x in ("--set", s)]
             best_table(args.out, common, "null" if args.limit is None else str(args.limit),
                        args.scenes, args.workers, args.main_mode)
+    if args.no_throughput:
+        return
     print(f"load before the throughput run: {load()}", flush=True)
     throughput(args.config, sets, tlimit, [m for m in args.modes.split(",") if m],
                args.rounds, args.chunk_size, args.workers, args.worker_engine,
