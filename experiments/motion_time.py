@@ -57,7 +57,7 @@ from chomp_jax.collision.check import check_trajectory_mujoco, densify_path
 from chomp_jax.data import mbm_root
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
-from chomp_jax.solver.solve import GLOBAL_POLISH_BLOCKS
+from chomp_jax.solver.solve import schedule_blocks
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing_mbm import ISSUE_ACC, toppra_duration  # noqa: E402
@@ -100,6 +100,7 @@ class Stepped:
         self.advance = runtime.cpu_jit(st.advance)
         self.running = runtime.cpu_jit(st.running)
         self.finish = runtime.cpu_jit(st.finish)
+        self.schedule = schedule_blocks()  # the stepper's default check_every
 
     def run(self, problem, planner, key, ks: list[int]) -> dict[int, tuple]:
         """``{k: (Result, seconds)}``: what ``solve(polish_blocks=k)`` returns, and its time."""
@@ -116,7 +117,8 @@ class Stepped:
             for b, s in enumerate(states[1:], 1):
                 first = int(s.first_block)
                 since_restart = int(s.block) - int(s.restart_block)
-                global_polish = bool(s.global_seeded) and since_restart < GLOBAL_POLISH_BLOCKS
+                global_polish = (bool(s.global_seeded)
+                                 and since_restart < self.schedule.global_polish)
                 if first >= 0 and int(s.block) - first >= k and not global_polish:
                     stop = b
                     break

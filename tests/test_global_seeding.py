@@ -15,6 +15,7 @@ import chomp_jax as cj
 from chomp_jax.problems.builtin import spheres_world
 from chomp_jax.robots.point import point_robot
 from chomp_jax.solver.rrt import resample_path, rrt_connect
+from chomp_jax.solver.solve import schedule_blocks
 
 RES = 0.005
 
@@ -131,3 +132,23 @@ def test_bad_seeding_is_refused():
     with pytest.raises(ValueError, match="seeding must be one of"):
         cj.solve(ring_problem(), cj.Chomp(), jax.random.key(0), num_waypoints=8,
                  seeding="prm")
+
+
+def test_the_global_stage_waits_the_same_iterations_at_any_block_length():
+    # The schedule is set in iterations and rounded up to whole blocks.
+    assert tuple(schedule_blocks(10)) == (3, 5, 3, 5)
+    assert tuple(schedule_blocks(5)) == (6, 10, 6, 10)
+    assert schedule_blocks(7).first == 5  # 35 iterations: the first block end after 30
+    assert tuple(schedule_blocks(100)) == (1, 1, 1, 1)
+    # In the ring every local seed is still against the discs after 30 iterations: with
+    # blocks of 5 the first global search runs at the end of block 6, not earlier.
+    stepper = cj.solve_stepper(num_waypoints=32, num_seeds=4, check_every=5)
+    init, advance = jax.jit(stepper.init), jax.jit(stepper.advance)
+    problem, planner, key = ring_problem(), cj.Chomp(), jax.random.key(1)
+    state = init(problem, planner, key)
+    searches = []
+    for _ in range(6):
+        state = advance(problem, planner, key, state)
+        searches.append(int(state.attempts))
+    assert searches == [0, 0, 0, 0, 0, 1]
+    assert int(state.block) == 6

@@ -15,7 +15,10 @@ import numpy as np
 import chomp_jax as cj
 from chomp_jax.problems.builtin import seed_point2d
 
-OPTIONS = dict(num_waypoints=16, num_seeds=4, check_points=256)
+# Blocks of 10 iterations (the default is 5): the scenarios below (a global stage in some
+# lanes and not in others, local seeds still in collision when it runs) were built on them.
+OPTIONS = dict(num_waypoints=16, num_seeds=4, check_points=256,
+               check_every=10)
 # A step size and obstacle weight whose local seeds stay in collision (as in
 # test_stepper): seeding "auto" runs the global stage.
 PLANNER = dataclasses.replace(cj.Chomp(clearance=0.2, num_iterations=60), step_size=0.3,

@@ -24,6 +24,7 @@ from chomp_jax import (
 )
 from chomp_jax.geometry import world_distance
 from chomp_jax.problems.builtin import seed_point2d, spheres_world
+from chomp_jax.solver.check import CHECK_MARGIN
 
 T, S = 24, 4
 CHECK_POINTS = 1024
@@ -166,7 +167,7 @@ def test_fine_check_agrees_with_dense_numpy(case, curve):
     # exact one) and none is farther than the spacing from the curve's closest point.
     assert exact <= float(info.min_distance) + 1e-9
     assert float(info.min_distance) - exact <= spacing
-    assert bool(info.collision_free) == (float(info.min_distance) >= 0)
+    assert bool(info.collision_free) == (float(info.min_distance) >= CHECK_MARGIN)
     if case != "grazing":
         assert bool(info.valid) == (exact >= 0)
     expected_valid = {"chord_cuts_disc": False, "free_detour": True, "straight_line": False}
@@ -174,6 +175,25 @@ def test_fine_check_agrees_with_dense_numpy(case, curve):
         assert bool(info.valid) == expected_valid[case]
     if case == "straight_line":
         np.testing.assert_allclose(float(info.min_distance), -0.5, atol=spacing)
+
+
+def test_fine_check_keeps_a_margin_unless_an_endpoint_has_less():
+    # Straight lines from (-1, 0) towards a disc on the x axis (clearance falls monotonically
+    # to the goal's): the line that ends 1e-3 from the disc is valid, the one that ends
+    # CHECK_MARGIN / 2 from it too (the goal itself has no more), and the line past a disc
+    # that it clears by CHECK_MARGIN / 2 on the way is not.
+    line = np.stack([np.linspace(-1.0, 1.0, 16), np.zeros(16)], axis=1)
+    for goal_gap in (1e-3, CHECK_MARGIN / 2):
+        problem = disc_problem((1.2 + goal_gap, 0.0), 0.2, (-1.0, 0.0), (1.0, 0.0))
+        info = fine_check_jit(problem, jnp.asarray(line), 0.005, CHECK_POINTS, curve="linear")
+        assert float(info.min_distance) == pytest.approx(goal_gap, abs=1e-9)
+        assert bool(info.valid) and bool(info.collision_free), goal_gap
+    for gap, valid in ((CHECK_MARGIN / 2, False), (2 * CHECK_MARGIN, True)):
+        # A disc beside the middle of the line, its closest point ``gap`` away.
+        problem = disc_problem((0.0, 0.3 + gap), 0.3, (-1.0, 0.0), (1.0, 0.0))
+        info = fine_check_jit(problem, jnp.asarray(line), 0.005, CHECK_POINTS, curve="linear")
+        assert float(info.min_distance) == pytest.approx(gap, abs=1e-5)
+        assert bool(info.valid) == valid and bool(info.collision_free) == valid, gap
 
 
 def test_spline_check_catches_a_spline_that_leaves_the_free_space():

@@ -10,7 +10,10 @@ import pytest
 import chomp_jax as cj
 from chomp_jax.problems.builtin import seed_point2d
 
-OPTIONS = dict(num_waypoints=16, num_seeds=2, check_points=256)
+# Blocks of 10 iterations (the default is 5): the scenarios below (a global stage in some
+# lanes and not in others, local seeds still in collision when it runs) were built on them.
+OPTIONS = dict(num_waypoints=16, num_seeds=2, check_points=256,
+               check_every=10)
 # Compiled once for the module (each test reuses what the others compiled).
 STEPPER = cj.solve_stepper(**OPTIONS)
 JIT = {name: jax.jit(getattr(STEPPER, name))

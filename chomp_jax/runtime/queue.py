@@ -58,7 +58,7 @@ from chomp_jax.problems.problem import problem_axes
 from chomp_jax.runtime.batched import planner_arrays, stack_planners
 from chomp_jax.runtime.problem_set import ProblemSet
 from chomp_jax.solver import solve
-from chomp_jax.solver.solve import solve_stepper
+from chomp_jax.solver.solve import CHECK_EVERY, solve_stepper
 
 ENGINES = ("queue", "vmap", "loop")
 """Values of ``solve_items(..., engine=...)``."""
@@ -136,7 +136,7 @@ def _unflatten(template: Any, result: dict[str, Any]) -> Any:
 
 
 def _iteration_blocks(result: Any, opts: dict[str, Any]) -> np.ndarray:
-    every = int(opts.get("check_every", 10))
+    every = int(opts.get("check_every", CHECK_EVERY))
     return -(-np.asarray(result.iterations, dtype=np.int64) // every)
 
 

@@ -17,6 +17,17 @@ from chomp_jax.trajectory import arclength, points_at_arclength
 CURVES = ("spline", "linear")
 """Curves through the waypoints the fine check can validate (``fine_check(curve=...)``)."""
 
+CHECK_MARGIN = 1e-4
+"""Clearance (world units: 0.1 mm for metre-scale robots) every configuration the fine check
+samples must keep, or the smaller clearance of the start or goal configuration when that is
+less (the endpoints never move, so a path cannot keep more than they have near them). A
+sampled check cannot see the clearance between its samples: where a sphere slides past an
+obstacle's edge the distance dips between two samples, and another check at the same
+resolution (an independent judge's, at other sample points) can find a few micrometres of
+penetration where every sample of ours was clear (benchmarks/README.md, "Checks every 5
+iterations"). The margin leaves room for such dips; it is far below any clearance the
+optimizer aims for."""
+
 SPLINE_SUBDIVISIONS = 8
 """Polyline points per spline segment from which the spline's arclength is measured."""
 
@@ -32,7 +43,8 @@ class Check(NamedTuple):
     Attributes:
       valid: collision-free, within limits, finite, exact endpoints, fine enough, every
         constraint term satisfied.
-      collision_free: no world or self distance below 0 at the checked configurations.
+      collision_free: no world or self distance below ``CHECK_MARGIN`` (or below the
+        endpoints' own clearance, where that is smaller) at the checked configurations.
       in_limits: every interior waypoint within the joint limits, start and goal within
         ``ENDPOINT_LIMIT_TOLERANCE`` of them.
       fine_enough: the checked configurations are at most ``resolution`` apart per joint.
@@ -182,7 +194,10 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
                                  & (traj <= jnp.where(interior, hi, hi_e)))
     finite = jnp.all(jnp.isfinite(traj)) & finite_d
     endpoints_ok = jnp.all(traj[0] == problem.start) & jnp.all(traj[-1] == problem.goal)
-    free = min_d >= 0.0
+    # Every checked configuration keeps CHECK_MARGIN, or what the endpoints keep if less
+    # (never below 0: an endpoint in collision fails).
+    required = jnp.clip(jnp.minimum(at_waypoints[0], at_waypoints[-1]), 0.0, CHECK_MARGIN)
+    free = min_d >= required
     fine_enough = spacing <= resolution
     # Constraint terms: the minimum over the checked configurations (NaN propagates, and
     # NaN >= 0 is false, so a non-finite g fails) or on the waypoints.

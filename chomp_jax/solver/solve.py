@@ -56,18 +56,28 @@ SEEDING = ("auto", "local", "graph")
 GLOBAL_SEED_SCALE = 0.1
 """Largest marginal deviation of the seeds around a global path, as a share of ``seed_noise``."""
 
-AUTO_FIRST_BLOCK = 3
-"""``seeding="auto"`` runs the global stage after this many blocks when no seed is free even
-at its waypoints. Local seeds often leave collision within the first few blocks (on the easy
-MotionBenchMaker Panda scenes most that are in collision after one block are free after
-three): a later first trigger restarts fewer problems that the local seeds would solve with
-smoother trajectories, for a few blocks more on the problems that need the global stage."""
+CHECK_EVERY = 5
+"""Default ``solve(..., check_every=...)``: planner iterations per block, between candidate
+checks. A problem ends at the first check that finds a valid trajectory, so a shorter block
+ends most easy problems sooner: on the MotionBenchMaker Panda scenes most seeds that are
+valid after 10 iterations are valid after 5 already, and a check (the coarse clearance of
+every seed and one fine check) costs less than the iterations it saves
+(benchmarks/README.md, "Checks every 5 iterations"). The block counts below are blocks of
+this length."""
 
-AUTO_LATE_BLOCK = 5
-"""``seeding="auto"`` also restarts along a new global path every this many blocks since the
-start or the last restart (up to ``GLOBAL_ATTEMPTS`` runs) while no seed is valid and no
-global path gave valid waypoints (seeds free at their waypoints can still cross a thin wall
-between them; a global search can fail)."""
+AUTO_FIRST_ITERATIONS = 30
+"""``seeding="auto"`` runs the global stage after this many iterations (rounded up to whole
+blocks, ``schedule_blocks``) when no seed is free even at its waypoints. Local seeds often
+leave collision within the first few blocks (on the easy MotionBenchMaker Panda scenes most
+that are in collision after 10 iterations are free after 30): a later first trigger
+restarts fewer problems that the local seeds would solve with smoother trajectories, for a
+few blocks more on the problems that need the global stage."""
+
+AUTO_LATE_ITERATIONS = 50
+"""``seeding="auto"`` also restarts along a new global path every this many iterations (in
+whole blocks) since the start or the last restart (up to ``GLOBAL_ATTEMPTS`` runs) while no
+seed is valid and no global path gave valid waypoints (seeds free at their waypoints can
+still cross a thin wall between them; a global search can fail)."""
 
 GLOBAL_RESOLUTION_FACTOR = 8
 """The global stage checks its tree edges and shortcuts at this multiple of
@@ -115,28 +125,68 @@ with 0 (benchmarks/README, "Restarts that keep the best local seeds")."""
 
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
-``rrt.MAX_ITERATIONS``): the first one runs after ``AUTO_FIRST_BLOCK`` blocks, when the
-local seeds may still succeed, so it must be cheap (a later run, ``AUTO_LATE_BLOCK`` blocks
+``rrt.MAX_ITERATIONS``): the first one runs after ``AUTO_FIRST_ITERATIONS``, when the
+local seeds may still succeed, so it must be cheap (a later run, ``AUTO_LATE_ITERATIONS``
 later, searches longer)."""
 
-GLOBAL_POLISH_BLOCKS = 3
-"""Blocks the optimizer runs after a restart along a global path before a valid candidate
-ends the solve: the first valid candidate still has the global path's corners, so it is
-kept (``LoopState.fallback``) and smoothed further; the last valid one is returned."""
+GLOBAL_POLISH_ITERATIONS = 30
+"""Iterations (in whole blocks) the optimizer runs after a restart along a global path before
+a valid candidate ends the solve: the first valid candidate still has the global path's
+corners, so it is kept (``LoopState.fallback``) and smoothed further; the last valid one is
+returned."""
 
-POLISH_BLOCKS = 1
+POLISH_BLOCKS = 2
 """Default ``solve(..., polish_blocks=...)``: blocks of polishing after the first valid
 trajectory (0: the first valid trajectory ends the solve). The first valid seed has just left
-collision and is far from converged: a block of the objective with the clearance halved
-(``polish_clearance_scale``) shortens and straightens it, most of what more blocks give, for
-the time of that block (``experiments/motion_time.py`` and ``experiments/timing_mbm.py
---results`` measure it; ``benchmarks/README.md`` and the README have the figures). Pass
-``polish_blocks=0`` for the fastest time to a valid trajectory."""
+collision and is far from converged: two blocks (10 iterations at ``CHECK_EVERY``) of the
+objective with the clearance halved (``polish_clearance_scale``) shorten and straighten it,
+most of what more blocks give, for the time of those blocks (``experiments/motion_time.py``
+and ``experiments/timing_mbm.py --results`` measure it; ``benchmarks/README.md`` and the
+README have the figures). Pass ``polish_blocks=0`` for the fastest time to a valid
+trajectory."""
 
-GLOBAL_BLOCKS = 5
-"""Most blocks the optimizer gets after a restart along a global path whose own waypoints
-passed the check; then the last valid trajectory (those waypoints, or a kept candidate) is
-returned."""
+GLOBAL_ITERATIONS = 50
+"""Most iterations (in whole blocks) the optimizer gets after a restart along a global path
+whose own waypoints passed the check; then the last valid trajectory (those waypoints, or a
+kept candidate) is returned."""
+
+
+class Schedule(NamedTuple):
+    """The global stage's schedule of one solve, in blocks of its ``check_every`` iterations.
+
+    Attributes:
+      first: block after which the first global stage may run (``AUTO_FIRST_ITERATIONS``).
+      late: blocks between later global stages (``AUTO_LATE_ITERATIONS``).
+      global_polish: blocks of smoothing after a restart along a global path before a
+        valid candidate ends the solve (``GLOBAL_POLISH_ITERATIONS``).
+      global_blocks: most blocks after a restart whose path was valid
+        (``GLOBAL_ITERATIONS``).
+    """
+
+    first: int
+    late: int
+    global_polish: int
+    global_blocks: int
+
+
+def schedule_blocks(check_every: int = CHECK_EVERY) -> Schedule:
+    """The iteration counts of the global stage's schedule as whole blocks (rounded up).
+
+    The schedule is set in iterations so that the block length (how often candidates are
+    checked) does not move the global stage: at ``check_every`` 5 and 10 it runs after the
+    same 30 iterations.
+
+    Args:
+      check_every: iterations per block.
+
+    Returns:
+      ``Schedule`` in blocks, each at least 1.
+    """
+    def blocks(iterations: int) -> int:
+        return max(1, -(-int(iterations) // int(check_every)))
+
+    return Schedule(blocks(AUTO_FIRST_ITERATIONS), blocks(AUTO_LATE_ITERATIONS),
+                    blocks(GLOBAL_POLISH_ITERATIONS), blocks(GLOBAL_ITERATIONS))
 
 
 
@@ -251,7 +301,7 @@ def solve(
     check_resolution: float = 0.005,
     check_points: int = 1024,
     max_check_chunks: int = MAX_CHECK_CHUNKS,
-    check_every: int = 10,
+    check_every: int = CHECK_EVERY,
     cost_fn: Callable | None = None,
     restarts: bool = True,
     seeding: str = "auto",
@@ -297,7 +347,7 @@ def solve(
       max_check_chunks: static largest number of chunks of one fine check; a path longer
         than ``max_check_chunks * check_points * check_resolution`` (max-joint arclength)
         ends ``CHECK_TOO_COARSE``.
-      check_every: static iterations per block between checks.
+      check_every: static iterations per block between checks (``CHECK_EVERY``).
       cost_fn: static optional ``f(problem, traj (T, dof)) -> (T,)`` per-waypoint state cost
         replacing the obstacle, self-collision and joint-limit costs (planners that do not
         differentiate it only, i.e. STOMP; it need not be differentiable). Kept for
@@ -306,15 +356,15 @@ def solve(
       restarts: static; seeds that converge while still in collision restart from new
         random seeds (within the same iteration budget).
       seeding: static; where the seeds come from. ``"auto"`` (default): local seeds first;
-        when after ``AUTO_FIRST_BLOCK`` blocks no seed is free even at its waypoints, or
-        every ``AUTO_LATE_BLOCK`` blocks (since the start or the last restart) while none is
+        when after ``AUTO_FIRST_ITERATIONS`` no seed is free even at its waypoints, or
+        every ``AUTO_LATE_ITERATIONS`` (since the start or the last restart) while none is
         valid, all seeds (all but the ``GLOBAL_KEEP_LOCAL`` of best clearance at their
         waypoints) restart along a new global path (``chomp_jax.solver.rrt``; its edges
         checked at ``GLOBAL_RESOLUTION_FACTOR * check_resolution``, its waypoints' path at
         ``check_resolution``). Seeds along
-        a global path are smoothed for ``GLOBAL_POLISH_BLOCKS`` blocks before a valid
+        a global path are smoothed for ``GLOBAL_POLISH_ITERATIONS`` before a valid
         one ends the solve (the last valid one is returned); if none passes within
-        ``GLOBAL_BLOCKS`` blocks, the path's own waypoints are (``seed_index`` −1).
+        ``GLOBAL_ITERATIONS``, the path's own waypoints are (``seed_index`` −1).
         Under ``jax.vmap`` the global stage runs (for every member) only in blocks where
         some member needs it. ``"local"``:
         only the straight line, via-point and smooth random seeds (``make_seeds``).
@@ -407,7 +457,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                num_waypoints: int = 32, num_seeds: int = 4,
                backend: str | CollisionBackend = "spheres", check_resolution: float = 0.005,
                check_points: int = 1024, max_check_chunks: int = MAX_CHECK_CHUNKS,
-               check_every: int = 10, cost_fn: Callable | None = None,
+               check_every: int = CHECK_EVERY, cost_fn: Callable | None = None,
                restarts: bool = True, seeding: str = "auto", curve: str = "spline",
                timing: TimingSpec | None = None,
                polish_blocks: int = POLISH_BLOCKS) -> Loop:
@@ -481,6 +531,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         return found.found, along, traj, check._replace(valid=check.valid & found.found)
 
     num_blocks = max(1, math.ceil(planner.num_iterations / check_every))
+    sched = schedule_blocks(check_every)
     num_iters = num_blocks * check_every
     dtype = seeds.dtype
     dof = problem.start.shape[0]
@@ -605,7 +656,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks)
         if seeding != "local":
             # Along a global path, a valid candidate is kept while the optimizer goes on
-            # smoothing (the path's corners are still in it) for GLOBAL_POLISH_BLOCKS.
+            # smoothing (the path's corners are still in it) for GLOBAL_POLISH_ITERATIONS.
             keep = check.valid & s.global_seeded
             s = s._replace(
                 fallback=jnp.where(keep, trajs[cand], s.fallback),
@@ -613,13 +664,13 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                                                       check, s.fallback_check),
                 fallback_seed=jnp.where(keep, cand, s.fallback_seed))
         if seeding == "auto":
-            # No seed free even at its waypoints after AUTO_FIRST_BLOCK blocks, or none valid
-            # every AUTO_LATE_BLOCK blocks: the seeds are in the wrong homotopy class; restart
+            # No seed free even at its waypoints after AUTO_FIRST_ITERATIONS, or none valid
+            # every AUTO_LATE_ITERATIONS: the seeds are in the wrong homotopy class; restart
             # every seed along a (new) global path, until one gives valid waypoints.
             since = s.block - s.restart_block
             need = ~check.valid & ~s.fallback_check.valid & check.endpoints_free & (
-                ((s.block == AUTO_FIRST_BLOCK) & (coarse < 0.0) & ~s.global_seeded)
-                | ((since > 0) & (since % AUTO_LATE_BLOCK == 0))) & (
+                ((s.block == sched.first) & (coarse < 0.0) & ~s.global_seeded)
+                | ((since > 0) & (since % sched.late == 0))) & (
                     s.attempts < GLOBAL_ATTEMPTS)
             if polish_blocks:
                 need = need & (s.first_block < 0)
@@ -650,8 +701,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
 
     def keep_going(s: LoopState) -> jax.Array:
         since = s.block - s.restart_block
-        polishing = s.global_seeded & (since < GLOBAL_POLISH_BLOCKS)
-        spent = s.fallback_check.valid & (since >= GLOBAL_BLOCKS)
+        polishing = s.global_seeded & (since < sched.global_polish)
+        spent = s.fallback_check.valid & (since >= sched.global_blocks)
         # Start or goal in collision: no trajectory can pass (the endpoints never move).
         infeasible = (s.block > 0) & s.check.finite & ~s.check.endpoints_free
         if polish_blocks:

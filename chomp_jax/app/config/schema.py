@@ -297,8 +297,9 @@ class Config:
                             minimum=1)
     polish_blocks: int = _field(
         POLISH_BLOCKS,
-        "Blocks (of `solve_options.check_every` iterations) that `solve` keeps optimizing "
-        "after its first valid trajectory, within the planner's `num_iterations`; the valid "
+        "Blocks (of `solve_options.check_every` iterations, default 5) that `solve` keeps "
+        "optimizing after its first valid trajectory, within the planner's `num_iterations`; "
+        "the valid "
         "trajectory of lowest objective seen is returned (never an invalid one). 0: the "
         "first valid trajectory ends the solve. `results.jsonl` records `first_valid_cost`, "
         "`polished_blocks` and, when timed, `first_valid_duration_s`.",
