@@ -33,7 +33,7 @@ HEAVY_FIRST = (
     "test_readme.py", "test_solve.py", "test_differentiable.py", "test_cli.py",
     "test_goal_kinds.py", "test_stepper.py", "test_timing_outputs.py", "test_global_seeding.py",
     "test_parallel.py", "test_cost_terms.py", "test_runs_resume.py", "test_polish.py",
-    "test_keep_local.py", "test_queue.py", "test_executors.py",
+    "test_keep_local.py", "test_queue.py",
 )
 """Test files that take longest, started first: with ``--no-loadscope-reorder`` (pyproject's
 addopts) xdist hands files to its workers in this order (longest processing time first), so
