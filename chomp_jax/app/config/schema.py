@@ -299,10 +299,9 @@ class Config:
         POLISH_BLOCKS,
         "Blocks (of `solve_options.check_every` iterations, default 5) that `solve` keeps "
         "optimizing after its first valid trajectory, within the planner's `num_iterations`; "
-        "the valid "
-        "trajectory of lowest objective seen is returned (never an invalid one). 0: the "
-        "first valid trajectory ends the solve. `results.jsonl` records `first_valid_cost`, "
-        "`polished_blocks` and, when timed, `first_valid_duration_s`.",
+        "the valid trajectory of lowest objective seen is returned (never an invalid one). "
+        "0: the first valid trajectory ends the solve. `results.jsonl` records "
+        "`first_valid_cost`, `polished_blocks` and, when timed, `first_valid_duration_s`.",
         minimum=0,
     )
     batch_size: int = _field(
