@@ -93,10 +93,15 @@ def free_prefix(problem: Any, a: jax.Array, b: jax.Array, num_points: int,
     The segments are checked at t = 1/num_points … 1 (``segments_free``); the count k says
     that the part a → a + (k / num_points)(b − a) is free (``num_points``: all of it).
     """
-    t = (jnp.arange(num_points, dtype=a.dtype) + 1.0) / num_points
-    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]  # (B, M, dof)
+    pts = _segment_points(a, b, num_points)
     free = _free(problem, pts.reshape(-1, a.shape[-1]), margin).reshape(pts.shape[:2])
     return jnp.sum(jnp.cumprod(free.astype(jnp.int32), axis=1), axis=1).astype(jnp.int32)
+
+
+def _segment_points(a: jax.Array, b: jax.Array, num_points: int) -> jax.Array:
+    """(B, num_points, dof) points of the segments a → b (B, dof) at t = 1/num_points … 1."""
+    t = (jnp.arange(num_points, dtype=a.dtype) + 1.0) / num_points
+    return a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
 
 
 def segments_free(problem: Any, a: jax.Array, b: jax.Array, num_points: int,
@@ -317,8 +322,13 @@ def _guided_trees(problem: Any, guide: jax.Array, nodes: jax.Array, parent: jax.
     span = jnp.max(jnp.abs(b - a), axis=-1)
     # Each segment at t = 1/num_points, …, 1, and the guide's first point: every point of
     # every segment, both ends included, is checked once.
-    ok = segments_free(problem, a, b, num_points, margin) & (span <= connect_span)
-    ok = ok.at[0].set(ok[0] & _free(problem, guide[:1], margin)[0])
+    # One collision call for the segments' points and the first point (each call site of
+    # the distances is its own code in the compiled program).
+    pts = _segment_points(a, b, num_points)
+    free = _free(problem, jnp.concatenate([guide[:1], pts.reshape(-1, pts.shape[-1])]),
+                 margin)
+    ok = jnp.all(free[1:].reshape(pts.shape[:2]), axis=1) & (span <= connect_span)
+    ok = ok.at[0].set(ok[0] & free[0])
     # Leading free segments from the start, trailing ones from the goal (interior points
     # only: the far root belongs to the other tree).
     k0 = jnp.sum(jnp.cumprod(ok[:-1].astype(jnp.int32)))
