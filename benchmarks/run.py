@@ -145,7 +145,8 @@ def _point_setup(dtype_name):
 
     dtype = jnp.float64 if dtype_name == "float64" else jnp.float32
     problem = seed_point2d(dtype)
-    chomp, stomp = Chomp(), Stomp()
+    # Plain CHOMP (no momentum): the iterations the NumPy reference implements.
+    chomp, stomp = Chomp(variant="covariant"), Stomp()
     metric = jax.jit(make_metric, static_argnums=0)(T_POINT, chomp.derivative_weights,
                                                     problem.start, problem.goal)
 
@@ -311,7 +312,7 @@ def worker_panda(args):
 
     rss0 = peak_rss_mib()
     robot, host, problem = _panda_problem()
-    chomp = Chomp(obstacle_weight=1000.0, clearance=0.1)
+    chomp = Chomp(obstacle_weight=1000.0, clearance=0.1, variant="covariant")  # as the reference
     stomp = Stomp(obstacle_weight=1000.0, clearance=0.1)
     quick = args.quick
     # Memory grows as batch x rollouts x waypoints x 690 self pairs: T=64, batch 64 STOMP

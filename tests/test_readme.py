@@ -39,7 +39,10 @@ def check_terms_2d(ns):
     assert float(result.constraint_min[0]) >= 0.0  # ... and along the checked spline
     assert np.all(np.asarray(swept.success))
     values = np.asarray(swept.term_values[:, 1])
-    assert values[0] > values[1] > values[2]
+    # The largest weight keeps the path furthest from the bump. Smaller ones need not rank
+    # in order: a solve ends at its first valid (then polished) trajectory, not at the
+    # objective's minimum.
+    assert values[2] < 0.5 * min(values[0], values[1])
     # Each member of the sweep equals its own solve.
     import dataclasses
 

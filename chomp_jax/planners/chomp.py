@@ -32,7 +32,8 @@ class Chomp(Planner):
         update is scaled down (never clipped elementwise), so it stays smooth.
       tol: relative change of the cost below which a seed counts as converged.
       seed_noise: scale (rad) of the random seeds (via points and smooth perturbations).
-      momentum: momentum of the ``"optax"`` variant (unused by ``"covariant"``).
+      momentum: momentum of the ``"optax"`` variant (the default; unused by
+        ``"covariant"``).
       polish_clearance_scale: the clearance ε of the obstacle potential while
         ``solve(..., polish_blocks=k)`` polishes a valid trajectory, as a fraction of
         ``clearance`` (the fine check still requires no collision): polishing pulls the
@@ -44,8 +45,11 @@ class Chomp(Planner):
         leaves collisions less often on its own, so the global stage runs more
         (``benchmarks/README.md`` compares them).
       num_iterations: static iteration budget.
-      variant: static, ``"covariant"`` (plain CHOMP) or ``"optax"`` (the covariant
-        preconditioner chained with optax momentum, see ``chomp_optax_chain``).
+      variant: static, ``"optax"`` (default: the covariant preconditioner chained with
+        optax momentum, see ``chomp_optax_chain``) or ``"covariant"`` (plain CHOMP, no
+        momentum). On the MotionBenchMaker scenes the momentum's steps leave collision in
+        fewer iterations on an arm with many joints at the same success
+        (``benchmarks/README.md``, "Momentum by default").
     """
 
     step_size: float = 0.3
@@ -60,7 +64,7 @@ class Chomp(Planner):
     polish_clearance_scale: float = 0.5
     derivative_weights: tuple = (0.0, 1.0)
     num_iterations: int = static_field(default=200)
-    variant: Literal["covariant", "optax"] = static_field(default="covariant")
+    variant: Literal["covariant", "optax"] = static_field(default="optax")
 
     name: ClassVar[str] = "chomp"
     needs_gradient: ClassVar[bool] = True
