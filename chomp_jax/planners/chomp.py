@@ -48,7 +48,7 @@ class Chomp(Planner):
       variant: static, ``"optax"`` (default: the covariant preconditioner chained with
         optax momentum, see ``chomp_optax_chain``) or ``"covariant"`` (plain CHOMP, no
         momentum). On the MotionBenchMaker scenes the momentum's steps leave collision in
-        fewer iterations on an arm with many joints at the same success
+        fewer iterations on an arm with many joints, and solved more problems
         (``benchmarks/README.md``, "Momentum by default").
     """
 
