@@ -321,9 +321,8 @@ def _guided_trees(problem: Any, guide: jax.Array, nodes: jax.Array, parent: jax.
     a, b = guide[:-1], guide[1:]
     span = jnp.max(jnp.abs(b - a), axis=-1)
     # Each segment at t = 1/num_points, …, 1, and the guide's first point: every point of
-    # every segment, both ends included, is checked once.
-    # One collision call for the segments' points and the first point (each call site of
-    # the distances is its own code in the compiled program).
+    # every segment, both ends included, is checked once, in one collision call (each call
+    # site of the distances is its own code in the compiled program).
     pts = _segment_points(a, b, num_points)
     free = _free(problem, jnp.concatenate([guide[:1], pts.reshape(-1, pts.shape[-1])]),
                  margin)
