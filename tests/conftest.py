@@ -1,10 +1,22 @@
 import os
+import shutil
+import tempfile
 
 import pytest
 
-# Tests stay hermetic: the command line's persistent compilation cache is off unless a test
-# points it at its own folder (subprocesses inherit this).
-os.environ["CHOMP_JAX_CACHE_DIR"] = ""
+# One persistent compilation cache per suite run, in a fresh temporary folder shared by the
+# xdist workers and the CLI subprocesses (they inherit the environment of the process that
+# created it): a program compiled by one test file loads from disk in the others. Runs stay
+# hermetic (the folder starts empty and is removed at the end); a test that studies the
+# cache points the command line at its own folder (``cli_env``).
+SUITE_CACHE_VAR = "CHOMP_JAX_SUITE_CACHE"
+_OWN_SUITE_CACHE = SUITE_CACHE_VAR not in os.environ
+if _OWN_SUITE_CACHE:
+    os.environ[SUITE_CACHE_VAR] = tempfile.mkdtemp(prefix="chomp_jax_suite_cache_")
+SUITE_CACHE = os.environ[SUITE_CACHE_VAR]
+os.environ["CHOMP_JAX_CACHE_DIR"] = SUITE_CACHE
+os.environ["JAX_COMPILATION_CACHE_DIR"] = SUITE_CACHE
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
 # The suite is compile-bound (small problems, many compiled solves): XLA's backend
 # optimization level 0 compiles faster and runs these small sizes about as fast. The
 # library's own defaults are untouched (benchmarks and experiments compile at the default).
@@ -45,10 +57,18 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept
 
 
+def pytest_unconfigure(config):
+    if _OWN_SUITE_CACHE and not hasattr(config, "workerinput"):
+        shutil.rmtree(SUITE_CACHE, ignore_errors=True)
+
+
 class CompileCounter:
-    """Counts XLA backend compilations while active."""
+    """Counts the executables XLA built while active: backend compilations and loads from
+    the suite's persistent compilation cache (a program another test file compiled first),
+    so that "compiled once" and "no recompile" mean the same with or without the cache."""
 
     EVENT = "/jax/core/compile/backend_compile_duration"
+    CACHE_HIT = "/jax/compilation_cache/cache_hits"
 
     def __init__(self):
         self.count = 0
@@ -57,12 +77,18 @@ class CompileCounter:
         if event == self.EVENT:
             self.count += 1
 
+    def hit(self, event, **kwargs):
+        if event == self.CACHE_HIT:
+            self.count += 1
+
     def __enter__(self):
         jax.monitoring.register_event_duration_secs_listener(self)
+        jax.monitoring.register_event_listener(self.hit)
         return self
 
     def __exit__(self, *exc):
         jax.monitoring.unregister_event_duration_listener(self)
+        jax.monitoring.unregister_event_listener(self.hit)
 
 
 def slow_test(why: str):

@@ -43,8 +43,8 @@ def _sets(overrides):
 
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
-    # One persistent compilation cache for every process of this file (the test process
-    # itself keeps the suite's "off": JAX decides at a process's first compile).
+    # The command line's cache folder for the processes of this file (they inherit the
+    # suite's JAX cache folder, which JAX prefers: conftest.py).
     return str(tmp_path_factory.mktemp("xla_cache"))
 
 
