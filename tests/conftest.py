@@ -8,7 +8,7 @@ import pytest
 # xdist workers and the CLI subprocesses (they inherit the environment of the process that
 # created it): a program compiled by one test file loads from disk in the others. Runs stay
 # hermetic (the folder starts empty and is removed at the end); a test that studies the
-# cache points the command line at its own folder (``cli_env``).
+# cache points the command line at its own folder (tests/test_cache.py).
 SUITE_CACHE_VAR = "CHOMP_JAX_SUITE_CACHE"
 _OWN_SUITE_CACHE = SUITE_CACHE_VAR not in os.environ
 if _OWN_SUITE_CACHE:
@@ -44,8 +44,8 @@ SHARED_MBM = os.path.join(
 HEAVY_FIRST = (
     "test_readme.py", "test_solve.py", "test_differentiable.py", "test_cli.py",
     "test_goal_kinds.py", "test_stepper.py", "test_timing_outputs.py", "test_global_seeding.py",
-    "test_parallel.py", "test_cost_terms.py", "test_runs_resume.py", "test_polish.py",
-    "test_keep_local.py", "test_queue.py",
+    "test_parallel.py", "test_executors.py", "test_cost_terms.py", "test_runs_resume.py",
+    "test_polish.py", "test_keep_local.py", "test_queue.py",
 )
 """Test files that take longest, started first: with ``--no-loadscope-reorder`` (pyproject's
 addopts) xdist hands files to its workers in this order (longest processing time first), so
@@ -115,10 +115,3 @@ def slow_cli(pause: float = 0.4) -> str:
 SLOW_CLI = slow_cli()
 """``python -c SLOW_CLI run ...``: the CLI with every results.jsonl append slowed down, so a
 test can interrupt a run between problems."""
-
-
-def cli_env(cache):
-    """Environment of a CLI subprocess with its own persistent compile cache folder."""
-    env = dict(os.environ, CHOMP_JAX_CACHE_DIR=str(cache))
-    env.pop("JAX_COMPILATION_CACHE_DIR", None)
-    return env

@@ -14,7 +14,7 @@ import sys
 import time
 
 import pytest
-from conftest import slow_cli, slow_test
+from conftest import slow_cli
 from test_sweep import CONFIG, FAST, csv_rows, same_results
 
 from chomp_jax.app import sweep as sweep_mod
@@ -31,10 +31,6 @@ GRID = [*FAST, "sweep.grid.step_size=[0.1, 0.3]", "sweep.grid.obstacle_weight=[1
 
 # A driver that writes slowly (one second after each streamed task), to be killed mid-sweep.
 SLOW_CLI = slow_cli(1.0)
-
-
-SLOW = slow_test("worker processes and a Ray cluster take minutes of process start-up on 2 "
-                 "cores, over the CI suite's budget")
 
 
 def _sets(overrides):
@@ -95,7 +91,6 @@ def _check(out, reference, made):
     assert '"task_retries": ' in meta and '"task_retries": 0' not in meta
 
 
-@SLOW
 def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, reference, cache_dir):
     monkeypatch.setenv("CHOMP_JAX_CACHE_DIR", cache_dir)
 
@@ -111,7 +106,6 @@ def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, referenc
     _check(out, reference, made)
 
 
-@SLOW
 def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference, cache_dir):
     ray = pytest.importorskip("ray", reason="ray cannot be imported (pip install "
                                             "'chomp_jax[ray]')")
@@ -130,7 +124,6 @@ def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference, c
     _check(out, reference, made)
 
 
-@SLOW
 def test_killed_driver_resumes(tmp_path, reference, cache_dir):
     out = tmp_path / "killed"
     args = ["sweep", CONFIG, "--out", str(out), *_sets(GRID)]

@@ -2,7 +2,7 @@
 
 One module-scoped set of runs of a tiny MBM-style problem folder (a two-slide point robot
 from a spherized URDF, ``tiny_mbm``) with two bad problems among good ones, in subprocesses
-sharing one persistent compilation cache (only the first run compiles):
+sharing the suite's persistent compilation cache (only the first run compiles):
 
 * ``reference``: an uninterrupted run;
 * ``interrupted``: the same config with ``--overwrite`` into a folder holding an earlier
@@ -20,7 +20,7 @@ import time
 
 import pytest
 import tiny_mbm
-from conftest import SLOW_CLI, cli_env
+from conftest import SLOW_CLI
 
 from chomp_jax.app import cli
 from chomp_jax.app.output import RunInterrupted, SignalGuard, signals_interrupt
@@ -51,7 +51,7 @@ def runs(tmp_path_factory):
     (scenes / "request0002.yaml").write_text(bad)
     req5 = (scenes / "request0005.yaml").read_text()
     (scenes / "request0005.yaml").write_text(req5.replace("[-1.0,", "[-2.5,"))
-    env = cli_env(root / "cache")
+    env = dict(os.environ)  # the suite's compilation cache (conftest.py)
     ref = root / "reference"
     proc = subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", "run", str(config),
                            "--out", str(ref)], capture_output=True, text=True, timeout=300,

@@ -3,7 +3,7 @@
 One module-scoped set of runs of a tiny MBM-style problem folder (a two-slide robot from a
 spherized URDF, ``tiny_mbm``: velocity limits 1 m/s from the URDF, acceleration from a
 limits file beside the config, jerk from a config key with one joint unbounded), in
-subprocesses sharing one persistent compilation cache (only the first run compiles):
+subprocesses sharing the suite's persistent compilation cache (only the first run compiles):
 
 * ``reference``: an uninterrupted run;
 * ``interrupted``: the same config, each streamed result followed by a pause (patched into
@@ -26,7 +26,7 @@ import time
 import numpy as np
 import pytest
 import tiny_mbm
-from conftest import SLOW_CLI, cli_env
+from conftest import SLOW_CLI
 
 from chomp_jax import runtime
 from chomp_jax.app import cli, report, trajectories
@@ -65,7 +65,7 @@ def runs(tmp_path_factory):
     config = tiny_mbm.write_setup(root, N_PROBLEMS)
     config.write_text(config.read_text() + TIMING)
     (root / "limits.yaml").write_text(LIMITS)
-    env = cli_env(root / "cache")
+    env = dict(os.environ)  # the suite's compilation cache (conftest.py)
     ref = root / "reference"
     proc = _run(["run", str(config), "--out", str(ref)], env)
     assert proc.returncode == 0, proc.stderr
