@@ -27,8 +27,8 @@ status) equals the loop's.
   python experiments/sweep_scale.py --throughput-only --grid-size 4,2,2 --throughput-limit 2
   python experiments/sweep_scale.py --config configs/sweep_point2d.yaml --widths 1,4
   python experiments/sweep_scale.py --robot baxter --no-throughput \\
-      --scenes bookshelf_tall_easy,bookshelf_tall_medium,bookshelf_tall_hard \\
-      --set timing.enabled=false --main-mode local --workers 1 --out runs/sweep_baxter
+      --scenes bookshelf_tall_easy,bookshelf_tall_medium,bookshelf_tall_hard --limit 10 \\
+      --set timing.enabled=false --main-mode local --workers 2 --out runs/sweep_baxter10
 """
 
 from __future__ import annotations
