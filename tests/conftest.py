@@ -5,17 +5,18 @@ import tempfile
 import pytest
 
 # One persistent compilation cache per suite run, in a fresh temporary folder shared by the
-# xdist workers and the CLI subprocesses (they inherit the environment of the process that
-# created it): a program compiled by one test file loads from disk in the others. Runs stay
-# hermetic (the folder starts empty and is removed at the end); a test that studies the
-# cache points the command line at its own folder (tests/test_cache.py).
+# xdist workers, the CLI subprocesses and Ray actors (through ``$CHOMP_JAX_CACHE_DIR``, which
+# they inherit; this process enables it below with the command line's own
+# ``enable_persistent_cache``): a program compiled by one test file loads from disk in the
+# others. Runs stay hermetic (the folder starts empty and is removed at the end); a test that
+# studies the cache points the command line at its own folder (tests/test_cache.py).
 SUITE_CACHE_VAR = "CHOMP_JAX_SUITE_CACHE"
 _OWN_SUITE_CACHE = SUITE_CACHE_VAR not in os.environ
 if _OWN_SUITE_CACHE:
     os.environ[SUITE_CACHE_VAR] = tempfile.mkdtemp(prefix="chomp_jax_suite_cache_")
 SUITE_CACHE = os.environ[SUITE_CACHE_VAR]
 os.environ["CHOMP_JAX_CACHE_DIR"] = SUITE_CACHE
-os.environ["JAX_COMPILATION_CACHE_DIR"] = SUITE_CACHE
+os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
 # The suite is compile-bound (small problems, many compiled solves): XLA's backend
 # optimization level 0 compiles faster and runs these small sizes about as fast. The
@@ -31,6 +32,10 @@ import jax  # noqa: E402
 
 # References are float64 (SciPy, finite differences); the library works in both precisions.
 jax.config.update("jax_enable_x64", True)
+
+from chomp_jax.runtime import enable_persistent_cache  # noqa: E402
+
+enable_persistent_cache()  # before this process's first compile
 
 # The shared MotionBenchMaker data, through the data-root option ($CHOMP_JAX_DATA, default
 # ../shared/data beside the repository); tests that need it skip where it is missing.

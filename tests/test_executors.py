@@ -1,9 +1,9 @@
 """Sweeps on local processes and a local Ray cluster equal the in-process sweep, also when a
 worker is killed mid-sweep (its tasks run again); a killed driver resumes; TPE rounds.
 
-The in-process reference runs as a ``chomp-jax sweep`` process that fills a persistent
-compilation cache; every later process (workers, actors, drivers) loads its executables
-from there instead of compiling again.
+The in-process reference runs as a ``chomp-jax sweep`` process that fills the suite's
+persistent compilation cache (conftest.py); every later process (workers, actors, drivers)
+loads its executables from there instead of compiling again.
 """
 
 import json
@@ -38,22 +38,10 @@ def _sets(overrides):
 
 
 @pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    # The command line's cache folder for the processes of this file (they inherit the
-    # suite's JAX cache folder, which JAX prefers: conftest.py).
-    return str(tmp_path_factory.mktemp("xla_cache"))
-
-
-def _env(cache_dir):
-    return {**os.environ, "CHOMP_JAX_CACHE_DIR": cache_dir}
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory, cache_dir):
+def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("inprocess") / "sweep"
     subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", "sweep", CONFIG, "--out",
-                    str(out), *_sets(GRID)], check=True, env=_env(cache_dir),
-                   capture_output=True)
+                    str(out), *_sets(GRID)], check=True, capture_output=True)
     return csv_rows(out / "sweep.csv")
 
 
@@ -91,9 +79,7 @@ def _check(out, reference, made):
     assert '"task_retries": ' in meta and '"task_retries": 0' not in meta
 
 
-def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, reference, cache_dir):
-    monkeypatch.setenv("CHOMP_JAX_CACHE_DIR", cache_dir)
-
+def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, reference):
     def kill(ex):
         pid = ex.pids()[0]
         os.kill(pid, signal.SIGKILL)
@@ -106,11 +92,9 @@ def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, referenc
     _check(out, reference, made)
 
 
-def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference, cache_dir):
+def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference):
     ray = pytest.importorskip("ray", reason="ray cannot be imported (pip install "
                                             "'chomp_jax[ray]')")
-    monkeypatch.setenv("CHOMP_JAX_CACHE_DIR", cache_dir)
-
     def kill(ex):
         ray.kill(ex.actors[0])
         return "actor 0"
@@ -124,10 +108,10 @@ def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference, c
     _check(out, reference, made)
 
 
-def test_killed_driver_resumes(tmp_path, reference, cache_dir):
+def test_killed_driver_resumes(tmp_path, reference):
     out = tmp_path / "killed"
     args = ["sweep", CONFIG, "--out", str(out), *_sets(GRID)]
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_CLI, *args], env=_env(cache_dir),
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_CLI, *args],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     items = out / "sweep_items.jsonl"
     deadline = time.time() + 300
@@ -140,14 +124,14 @@ def test_killed_driver_resumes(tmp_path, reference, cache_dir):
     written = read_jsonl(items)
     assert 1 <= len(written) < 4 and not (out / "sweep.csv").exists()
     subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", *args, "--resume"],
-                   check=True, env=_env(cache_dir), capture_output=True)
+                   check=True, capture_output=True)
     resumed = read_jsonl(items)
     assert len(resumed) == 4
     assert resumed[0]["time_s"] == written[0]["time_s"]  # kept, not solved again
     same_results(csv_rows(out / "sweep.csv"), reference)
 
 
-def test_tpe_rounds_share_one_compile(tmp_path, cache_dir):
+def test_tpe_rounds_share_one_compile(tmp_path):
     pytest.importorskip("optuna", reason="optuna cannot be imported (pip install "
                                          "'chomp_jax[search]')")
     out = tmp_path / "tpe"
@@ -156,7 +140,7 @@ def test_tpe_rounds_share_one_compile(tmp_path, cache_dir):
                                       "sweep.space.step_size=[0.05, 0.5]", "sweep.trials=3",
                                       "sweep.batch=2", "sweep.chunk_size=1",
                                       "sweep.engine=loop"])],
-                   check=True, env=_env(cache_dir), capture_output=True)
+                   check=True, capture_output=True)
     rows = csv_rows(out / "sweep.csv")
     assert len(rows) == 3 and all(0.05 <= float(r["step_size"]) <= 0.5 for r in rows)
     assert len({r["step_size"] for r in rows}) == 3
