@@ -10,7 +10,8 @@ and the whole CHOMP objective, next to reference layouts kept here for compariso
   autodiff through every sphere-obstacle pair (the layout before ``world_distance``
   re-evaluated only the nearest obstacle);
 * ``self_dense``: the self term on the dense S × S Gram layout (``Robot.self_cost``
-  without ``self_blocks``; the Baxter's pairs have none, the Panda's do).
+  without ``self_blocks``, the layout of pairs that form no few rectangles; a loaded robot
+  checks whole link pairs, whose pairs ``robots.base.block_order`` puts in blocks).
 
 ``world+self`` is the two collision terms in one jitted function: more than the sum of the
 two alone where their batched intermediates outgrow the cache (``Robot.self_cost`` maps over

@@ -158,10 +158,13 @@ def test_coincident_centres_give_finite_gradients():
 
 
 @pytest.mark.parametrize("name", ["panda", "baxter"])
-def test_robot_self_cost_vmapped_and_mapped_matches_the_gather_reference(name):
-    # Robot.self_cost vmaps the Panda's 690 block pairs and maps (lax.map) over the Baxter's
-    # configurations one at a time (75 x 75 dense entries each, over SELF_MAP_ENTRIES); both
-    # must equal plain autodiff of the gather formula in value and gradient.
+@pytest.mark.parametrize("layout", ["blocks", "dense"])
+def test_robot_self_cost_vmapped_and_mapped_matches_the_gather_reference(name, layout):
+    # A loaded robot's pairs come in block order (robots.base.block_order): Robot.self_cost
+    # vmaps them block by block. Without the blocks the dense S x S layout runs, and on the
+    # Baxter (75 x 75 entries, over SELF_MAP_ENTRIES) it maps (lax.map) over configurations
+    # one at a time. Every layout must equal plain autodiff of the gather formula in value
+    # and gradient.
     import dataclasses
     import os
 
@@ -174,8 +177,11 @@ def test_robot_self_cost_vmapped_and_mapped_matches_the_gather_reference(name):
     if not os.path.isdir(folder):
         pytest.skip("MotionBenchMaker data missing")
     robot, _ = load_robot(folder)
+    assert robot.self_blocks  # every link pair is checked whole: a few rectangles
+    if layout == "dense":
+        robot = dataclasses.replace(robot, self_blocks=())
     entries = robot.self_pairs.shape[0] if robot.self_blocks else robot.num_spheres ** 2
-    assert (entries > SELF_MAP_ENTRIES) == (name == "baxter")  # the mapped layout
+    assert (entries > SELF_MAP_ENTRIES) == (name == "baxter" and layout == "dense")
     q = jax.random.uniform(jax.random.key(2), (3, 15, robot.dof), minval=robot.lower,
                            maxval=robot.upper)
     centers = jax.jit(robot.sphere_centers)(q)
@@ -194,3 +200,46 @@ def test_robot_self_cost_vmapped_and_mapped_matches_the_gather_reference(name):
         centers)
     g_ref = jax.jit(jax.grad(lambda c: jnp.sum(ref(c))))(centers)
     np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=1e-7, atol=1e-7)
+
+
+def _link_pairs(rng, sizes, keep):
+    """All sphere pairs of a random subset of link pairs (links of ``sizes`` contiguous
+    spheres), shuffled, with random orientation: what a loader produces before ordering."""
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    links = [(a, b) for a in range(len(sizes)) for b in range(a + 1, len(sizes))
+             if rng.random() < keep]
+    pairs = np.array([(i, j) for a, b in links for i in range(starts[a], starts[a + 1])
+                      for j in range(starts[b], starts[b + 1])])
+    pairs = pairs[rng.permutation(len(pairs))]
+    flip = rng.random(len(pairs)) < 0.5
+    pairs[flip] = pairs[flip][:, ::-1]
+    return pairs, int(starts[-1])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_block_order_enumerates_the_same_pairs_as_rectangles(seed):
+    from chomp_jax.robots.base import MAX_SELF_BLOCKS, block_order
+
+    rng = np.random.default_rng(seed)
+    pairs, num_spheres = _link_pairs(rng, rng.integers(1, 5, size=8), keep=0.6)
+    ordered, blocks = block_order(pairs, num_spheres)
+    assert 0 < len(blocks) <= MAX_SELF_BLOCKS
+    # The ordered list is the row-major enumeration of the blocks ...
+    np.testing.assert_array_equal(ordered, _enumerate(blocks))
+    # ... of the same unordered pairs, each once, as (i, j) with i < j.
+    assert np.all(ordered[:, 0] < ordered[:, 1])
+    assert ({tuple(sorted(p)) for p in pairs.tolist()} == {tuple(p) for p in ordered.tolist()})
+    assert len(ordered) == len(pairs)
+    # Fewer rectangles than link pairs: groups of rows with the same partners merge.
+    assert len(blocks) < len({(a, b) for a, b in ordered.tolist()})
+
+
+def test_block_order_leaves_scattered_repeated_and_degenerate_pairs_alone():
+    from chomp_jax.robots.base import block_order
+
+    scattered = _scattered(np.random.default_rng(7))
+    for pairs in (scattered, np.concatenate([scattered[:5], scattered[:1]]),
+                  np.array([[0, 1], [2, 2]]), np.zeros((0, 2), int)):
+        ordered, blocks = block_order(pairs, S)
+        assert blocks == ()
+        np.testing.assert_array_equal(ordered, pairs.reshape(-1, 2))

@@ -38,11 +38,14 @@ def test_pair_blocks_rejects_or_reproduces_scattered_pairs():
 
 
 @pytest.mark.skipif(not os.path.isdir(PANDA), reason="MotionBenchMaker data missing")
-def test_panda_blocks_equal_gather_values_and_gradients():
+@pytest.mark.parametrize("name,link_pairs", [("panda", 21), ("baxter", 344)])
+def test_robot_blocks_equal_gather_values_and_gradients(name, link_pairs):
     from chomp_jax.robots.mujoco_robot import load_robot
 
-    robot, _ = load_robot(PANDA)
-    assert 1 < len(robot.self_blocks) <= 21  # at most one block per checked link pair
+    robot, _ = load_robot(os.path.join(SHARED_MBM, name))
+    # Far fewer blocks than checked link pairs (block_order merges links with the same
+    # partners), in the loader's pair order.
+    assert 1 < len(robot.self_blocks) <= link_pairs // 4
     assert _enumerate(robot.self_blocks) == [tuple(p) for p in np.asarray(robot.self_pairs)]
     gather = dataclasses.replace(robot, self_blocks=())
     q = jax.random.uniform(jax.random.key(0), (8, robot.dof), minval=robot.lower,
@@ -77,8 +80,9 @@ def test_self_cost_blocks_and_dense_match_numpy_with_caps(name):
     from chomp_jax.robots.robot_model import self_pair_caps, self_pair_ranges
 
     robot, host = load_robot(os.path.join(SHARED_MBM, name))
-    # Panda pairs form a few link blocks, Baxter's 263 would not: the dense Gram path.
-    assert bool(robot.self_blocks) == (name == "panda")
+    # Both robots check whole link pairs: the loader orders them into a few link blocks.
+    assert robot.self_blocks
+    dense = dataclasses.replace(robot, self_blocks=())  # the Gram layout of scattered pairs
     caps = self_pair_caps(self_pair_ranges(host)[1])
     np.testing.assert_allclose(np.asarray(robot.self_cap), caps, rtol=1e-6)
     q = jax.random.uniform(jax.random.key(1), (6, robot.dof), minval=robot.lower,
@@ -86,13 +90,14 @@ def test_self_cost_blocks_and_dense_match_numpy_with_caps(name):
     centers = np.asarray(jax.jit(robot.sphere_centers)(q), np.float64)
     ref = _np_self_cost(centers, np.asarray(robot.radii, np.float64),
                         np.asarray(robot.self_pairs), np.minimum(0.1, caps))
-    got = jax.jit(lambda x: robot.self_cost(robot.sphere_centers(x), 0.1, obstacle_potential))(q)
-    np.testing.assert_allclose(np.asarray(got), ref, rtol=2e-4, atol=1e-4)
+    for layout in (robot, dense):
+        got = jax.jit(lambda x, r=layout: r.self_cost(r.sphere_centers(x), 0.1,
+                                                      obstacle_potential))(q)
+        np.testing.assert_allclose(np.asarray(got), ref, rtol=2e-4, atol=1e-4)
     assert np.sum(ref > 0) >= 3  # random configurations bring pairs inside the clearance
-    if robot.self_blocks:
-        return  # the blocks' gradient: test_panda_blocks_equal_gather_values_and_gradients
-    # The gradient of the dense path equals the gather path's (autodiff of NumPy's formula).
-    gather = dataclasses.replace(robot, self_blocks=())
+    # The gradient of the dense path equals the gather path's (autodiff of NumPy's formula);
+    # the blocks' gradient: test_robot_blocks_equal_gather_values_and_gradients.
+    gather = dense
 
     def ref_cost(r, x):
         d = r.self_distances(r.sphere_centers(x))
@@ -102,7 +107,7 @@ def test_self_cost_blocks_and_dense_match_numpy_with_caps(name):
         return jnp.sum(r.self_cost(r.sphere_centers(x), 0.1, obstacle_potential))
 
     g_ref = jax.jit(jax.grad(ref_cost, argnums=1))(gather, q)
-    g = jax.jit(jax.grad(path_cost, argnums=1))(robot, q)
+    g = jax.jit(jax.grad(path_cost, argnums=1))(dense, q)
     np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=2e-3, atol=2e-3)
 
 

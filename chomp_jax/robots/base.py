@@ -231,6 +231,58 @@ def pair_blocks(pairs: Any) -> tuple[tuple[int, int, int, int], ...]:
     return tuple(blocks)
 
 
+def block_order(pairs: Any, num_spheres: int) -> tuple[np.ndarray, tuple]:
+    """Reorder sphere pairs so that they enumerate few index rectangles (``self_blocks``).
+
+    A loaded robot checks all sphere pairs of each checked link pair, and a link's spheres
+    are contiguous, so its pair set is a union of rectangles; only the order of the list
+    hides them. Each pair is put as (i, j) with i < j (a distance is symmetric); rows with
+    the same set of partners form a group, each group's partners split into runs of
+    consecutive indices, and groups of consecutive rows with the same run are merged into
+    one rectangle. The rectangles tile the pairs exactly (no masked entries).
+
+    Args:
+      pairs: (P, 2) integer sphere-index pairs (host array; no pair twice, no i = j).
+      num_spheres: S.
+
+    Returns:
+      (ordered (P, 2) int32 pairs, blocks): the pairs enumerated block after block as
+      ``pair_blocks`` describes; blocks ``()`` and the pairs unchanged when there are none,
+      more rectangles than ``MAX_SELF_BLOCKS`` or than a quarter of the pairs (as in
+      ``pair_blocks``), a repeated pair or a pair of one sphere.
+    """
+    p = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    same = (p.astype(np.int32).reshape(-1, 2), ())
+    if len(p) == 0 or np.any(p[:, 0] == p[:, 1]):
+        return same
+    lo, hi = np.minimum(p[:, 0], p[:, 1]), np.maximum(p[:, 0], p[:, 1])
+    upper = np.zeros((num_spheres, num_spheres), bool)
+    upper[lo, hi] = True
+    if upper.sum() != len(p):
+        return same  # a pair given twice
+    blocks: list[list[int]] = []
+    open_blocks: dict[tuple[int, int], list[int]] = {}  # run -> block ending at this row
+    for row in range(num_spheres):
+        cols = np.flatnonzero(upper[row])
+        runs = np.split(cols, np.flatnonzero(np.diff(cols) != 1) + 1) if len(cols) else []
+        nxt = {}
+        for run in runs:
+            key = (int(run[0]), int(run[-1]) + 1)
+            block = open_blocks.get(key)
+            if block is None:
+                block = [row, row + 1, *key]
+                blocks.append(block)
+            else:
+                block[1] = row + 1
+            nxt[key] = block
+        open_blocks = nxt
+    if len(blocks) > min(MAX_SELF_BLOCKS, max(1, len(p) // 4)):
+        return same  # scattered pairs: many tiny blocks cost more than the dense layout
+    ordered = np.array([(i, j) for a0, a1, b0, b1 in blocks
+                        for i in range(a0, a1) for j in range(b0, b1)], np.int32)
+    return ordered, tuple(tuple(b) for b in blocks)
+
+
 def limits_with_endpoints(lower: Any, upper: Any, start: Any, goal: Any,
                           tol: float = ENDPOINT_LIMIT_TOLERANCE) -> tuple[Any, Any]:
     """Joint limits widened to contain start and goal where they lie within ``tol`` outside.

@@ -120,10 +120,41 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
             k += 1
         pos.append(x)
         rot.append(r)
-    frame = np.asarray(params.geom_body, dtype=np.int32)
-    pos_s = jnp.stack(pos)[frame]
-    rot_s = jnp.stack(rot)[frame]
-    return pos_s + jnp.einsum("sij,sj->si", rot_s, params.geom_pos.astype(dtype))
+    # The spheres in one matrix product: x_s = R_f g_s + p_f is linear in the frames'
+    # entries, so (S, 3) = [R_f (row-major), p_f]_f (12 F) @ placement (12 F, 3 S). Under
+    # ``jax.vmap`` the configurations become the rows of one GEMM whose output is contiguous
+    # per configuration; the per-sphere gather and batched 3 x 3 product it replaces left the
+    # centres sphere-major, and every pairwise cost that read them (S x S self pairs, S x
+    # obstacles) re-read them with strides (benchmarks/README.md, "Sphere centres in one
+    # product").
+    frames = jnp.concatenate([jnp.concatenate([r.reshape(9), x])
+                              for r, x in zip(rot, pos, strict=True)])
+    return (frames @ sphere_placement(params.geom_pos.astype(dtype), params.geom_body,
+                                      len(pos))).reshape(-1, 3)
+
+
+def sphere_placement(geom_pos: jax.Array, geom_body: tuple, num_frames: int) -> jax.Array:
+    """The (12 F, 3 S) matrix that maps frames to sphere centres (see ``chain_fk``).
+
+    Args:
+      geom_pos: (S, 3) sphere centres in their frames.
+      geom_body: static (S,) frame index of each sphere.
+      num_frames: F, the frames (world first) whose rotation (9, row-major) and position
+        (3) are stacked in that order.
+
+    Returns:
+      M with (frames @ M)[3 s + i] = Σ_j R_f[i, j] g_s[j] + p_f[i], f = geom_body[s].
+    """
+    frame = np.asarray(geom_body, dtype=np.int64)
+    s = np.arange(len(frame))
+    i, j = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")  # entry R[i, j]
+    rows = np.concatenate([(frame[:, None, None] * 12 + 3 * i + j).reshape(-1),
+                           (frame[:, None] * 12 + 9 + np.arange(3)).reshape(-1)])
+    cols = np.concatenate([np.broadcast_to(3 * s[:, None, None] + i, (len(s), 3, 3)).reshape(-1),
+                           (3 * s[:, None] + np.arange(3)).reshape(-1)])
+    vals = jnp.concatenate([jnp.broadcast_to(geom_pos[:, None, :], (len(s), 3, 3)).reshape(-1),
+                            jnp.ones(3 * len(s), geom_pos.dtype)])
+    return jnp.zeros((12 * num_frames, 3 * len(s)), geom_pos.dtype).at[rows, cols].set(vals)
 
 
 def chain_params(m: mujoco.MjModel, geom_ids, qpos_adr, host=None, dtype=None) -> ChainKinematics:

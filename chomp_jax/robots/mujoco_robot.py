@@ -33,7 +33,7 @@ import numpy as np
 from mujoco import mjx
 
 from chomp_jax._pytree import pytree_dataclass, static_field
-from chomp_jax.robots.base import Robot, pair_blocks
+from chomp_jax.robots.base import Robot, block_order
 from chomp_jax.robots.chain import JOINT_TYPES, with_chain_kinematics
 from chomp_jax.robots.pairs import classify_link_pairs, rigid_groups, srdf_disabled
 from chomp_jax.robots.robot_model import (
@@ -194,7 +194,9 @@ def load_robot(
     pairs = [
         (i, j) for a, b in link_pairs for i in spheres_of[a] for j in spheres_of[b]
     ]
-    self_pairs = np.array(pairs, dtype=np.int32).reshape(-1, 2)
+    # In the order of few index rectangles, so the self-collision cost runs block by block.
+    self_pairs, self_blocks = block_order(np.array(pairs, dtype=np.int32).reshape(-1, 2),
+                                          len(radii))
     groups = {}
     for b in range(1, m.nbody):
         groups.setdefault(int(group[b]), []).append(m.body(b).name)
@@ -233,7 +235,7 @@ def load_robot(
         joint_names=host.joint_names,
         name=name,
         sphere_link=host.sphere_link,
-        self_blocks=pair_blocks(self_pairs),
+        self_blocks=self_blocks,
         self_cap=jnp.asarray(self_pair_caps(self_pair_ranges(host)[1])),
     )
     if kinematics == "chain":
