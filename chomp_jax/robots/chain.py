@@ -32,7 +32,7 @@ class ChainKinematics:
 
     Bodies whose joints are all outside the configuration (fixed links, unmoved joints at
     ``qpos0``) are folded at load into constant offsets, so the traced program composes one
-    transform per *moving* body (M of them) and places all S spheres in one batched product.
+    transform per *moving* body (M of them) and places all S spheres in one matrix product.
 
     Attributes:
       body_pos: (M, 3) offset of each moving body from its parent frame (the nearest moving
@@ -125,8 +125,8 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
     # ``jax.vmap`` the configurations become the rows of one GEMM whose output is contiguous
     # per configuration; the per-sphere gather and batched 3 x 3 product it replaces left the
     # centres sphere-major, and every pairwise cost that read them (S x S self pairs, S x
-    # obstacles) re-read them with strides (benchmarks/README.md, "Sphere centres in one
-    # product").
+    # obstacles) re-read them with strides (benchmarks/README.md, "Self pairs in blocks,
+    # sphere centres in one product").
     frames = jnp.concatenate([jnp.concatenate([r.reshape(9), x])
                               for r, x in zip(rot, pos, strict=True)])
     return (frames @ sphere_placement(params.geom_pos.astype(dtype), params.geom_body,
