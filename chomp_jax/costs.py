@@ -74,9 +74,14 @@ def obstacle_costs(
     Returns:
       (T,) per-waypoint costs.
     """
-    num_waypoints = traj.shape[0]
-    dt = 1.0 / (num_waypoints - 1)
-    centers, dist = sphere_world_distances(problem, traj, backend)
+    return _obstacle_costs_at(problem, problem.robot.sphere_centers(traj), clearance, backend)
+
+
+def _obstacle_costs_at(problem: Any, centers: jax.Array, clearance: jax.Array,
+                       backend: CollisionBackend) -> jax.Array:
+    """``obstacle_costs`` from the sphere centres (T, S, 3) of the trajectory."""
+    dt = 1.0 / (centers.shape[0] - 1)
+    dist = backend.sphere_distances(problem.world, centers, problem.robot.radii)
     vel = jnp.gradient(centers, dt, axis=0)  # (T, S, 3)
     speed = safe_norm(vel, axis=-1)
     return jnp.sum(obstacle_potential(dist, clearance) * speed, axis=-1) * dt
@@ -84,11 +89,18 @@ def obstacle_costs(
 
 def self_collision_costs(problem: Any, traj: jax.Array, clearance: jax.Array) -> jax.Array:
     """Per-waypoint self-collision cost Σ_pairs c(d_pair) dt, shape (T,)."""
+    if problem.robot.self_pairs.shape[0] == 0:
+        return jnp.zeros(traj.shape[:1], traj.dtype)
+    return _self_costs_at(problem, problem.robot.sphere_centers(traj), clearance)
+
+
+def _self_costs_at(problem: Any, centers: jax.Array, clearance: jax.Array) -> jax.Array:
+    """``self_collision_costs`` from the sphere centres (T, S, 3) of the trajectory."""
     robot = problem.robot
     if robot.self_pairs.shape[0] == 0:
-        return jnp.zeros(traj.shape[:1], traj.dtype)
-    dt = 1.0 / (traj.shape[0] - 1)
-    return robot.self_cost(robot.sphere_centers(traj), clearance, obstacle_potential) * dt
+        return jnp.zeros(centers.shape[:1], centers.dtype)
+    dt = 1.0 / (centers.shape[0] - 1)
+    return robot.self_cost(centers, clearance, obstacle_potential) * dt
 
 
 def joint_limit_costs(problem: Any, traj: jax.Array, margin: float = 0.0) -> jax.Array:
@@ -112,8 +124,10 @@ def collision_state_costs(
     backend: CollisionBackend = SPHERES,
 ) -> jax.Array:
     """Weighted sum of the state costs per waypoint (obstacle, self, joint limits), (T,)."""
-    obs = obstacle_costs(problem, traj, clearance, backend)
-    slf = self_collision_costs(problem, traj, clearance)
+    # One forward kinematics for both terms: their cotangents add before one backward pass.
+    centers = problem.robot.sphere_centers(traj)
+    obs = _obstacle_costs_at(problem, centers, clearance, backend)
+    slf = _self_costs_at(problem, centers, clearance)
     jl = joint_limit_costs(problem, traj)
     return obstacle_weight * (obs + slf) + joint_limit_weight * jl
 
