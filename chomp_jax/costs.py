@@ -89,8 +89,6 @@ def _obstacle_costs_at(problem: Any, centers: jax.Array, clearance: jax.Array,
 
 def self_collision_costs(problem: Any, traj: jax.Array, clearance: jax.Array) -> jax.Array:
     """Per-waypoint self-collision cost Σ_pairs c(d_pair) dt, shape (T,)."""
-    if problem.robot.self_pairs.shape[0] == 0:
-        return jnp.zeros(traj.shape[:1], traj.dtype)
     return _self_costs_at(problem, problem.robot.sphere_centers(traj), clearance)
 
 

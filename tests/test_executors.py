@@ -95,6 +95,7 @@ def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, referenc
 def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference):
     ray = pytest.importorskip("ray", reason="ray cannot be imported (pip install "
                                             "'chomp_jax[ray]')")
+
     def kill(ex):
         ray.kill(ex.actors[0])
         return "actor 0"

@@ -51,11 +51,10 @@ def runs(tmp_path_factory):
     (scenes / "request0002.yaml").write_text(bad)
     req5 = (scenes / "request0005.yaml").read_text()
     (scenes / "request0005.yaml").write_text(req5.replace("[-1.0,", "[-2.5,"))
-    env = dict(os.environ)  # the suite's compilation cache (conftest.py)
     ref = root / "reference"
     proc = subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", "run", str(config),
                            "--out", str(ref)], capture_output=True, text=True, timeout=300,
-                          cwd=ROOT, env=env)
+                          cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
 
     # A folder holding an earlier run's files (one this run does not write) and a user file.
@@ -66,7 +65,7 @@ def runs(tmp_path_factory):
     (out / "notes.txt").write_text("mine")
     p = subprocess.Popen([sys.executable, "-c", SLOW_CLI, "run", str(config), "--out", str(out),
                           "--overwrite"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True, cwd=ROOT, env=env)
+                         text=True, cwd=ROOT)
     results = out / "results.jsonl"
     deadline = time.time() + 240
     # Two invalid records are written first, then one line per solved problem.
@@ -83,7 +82,7 @@ def runs(tmp_path_factory):
     summary_int = (out / "summary.md").read_text()
     proc = subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", "run", str(config),
                            "--out", str(out), "--resume"], capture_output=True, text=True,
-                          timeout=300, cwd=ROOT, env=env)
+                          timeout=300, cwd=ROOT)
     return {"config": config, "ref": ref, "out": out, "code_int": p.returncode,
             "err_int": err_int, "partial": partial, "files_int": files_int,
             "meta_int": meta_int, "summary_int": summary_int, "resume": proc}

@@ -49,9 +49,9 @@ LIMITS = "acceleration: [2.0, 3.0]\n"
 
 
 
-def _run(args, env, **kw):
+def _run(args, **kw):
     return subprocess.run([sys.executable, "-m", "chomp_jax.app.cli", *args],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT, env=env, **kw)
+                          capture_output=True, text=True, timeout=300, cwd=ROOT, **kw)
 
 
 def _npz(path):
@@ -65,15 +65,14 @@ def runs(tmp_path_factory):
     config = tiny_mbm.write_setup(root, N_PROBLEMS)
     config.write_text(config.read_text() + TIMING)
     (root / "limits.yaml").write_text(LIMITS)
-    env = dict(os.environ)  # the suite's compilation cache (conftest.py)
     ref = root / "reference"
-    proc = _run(["run", str(config), "--out", str(ref)], env)
+    proc = _run(["run", str(config), "--out", str(ref)])
     assert proc.returncode == 0, proc.stderr
 
     out = root / "interrupted"
     p = subprocess.Popen([sys.executable, "-c", SLOW_CLI, "run", str(config), "--out",
                           str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         cwd=ROOT, env=env)
+                         cwd=ROOT)
     results = out / "results.jsonl"
     deadline = time.time() + 240
     while time.time() < deadline and p.poll() is None:
@@ -84,7 +83,7 @@ def runs(tmp_path_factory):
     _, err_int = p.communicate(timeout=120)
     partial = read_jsonl(str(results))
     npz_int = _npz(out / trajectories.FILE)
-    resumed = _run(["run", str(config), "--out", str(out), "--resume"], env)
+    resumed = _run(["run", str(config), "--out", str(out), "--resume"])
 
     killed = root / "killed"
     shutil.copytree(ref, killed)
@@ -92,7 +91,7 @@ def runs(tmp_path_factory):
     first = next(iter(tables))
     trajectories.write_trajectories(killed / trajectories.FILE, {first: tables[first]},
                                     names, dt)
-    killed_resume = _run(["run", str(config), "--out", str(killed), "--resume"], env)
+    killed_resume = _run(["run", str(config), "--out", str(killed), "--resume"])
     return {"root": root, "config": config, "ref": ref, "out": out, "killed": killed,
             "code_int": p.returncode, "err_int": err_int, "partial": partial,
             "npz_int": npz_int, "resume": resumed, "killed_resume": killed_resume}

@@ -197,6 +197,15 @@ MAX_SELF_BLOCKS = 32
 than the gather (checks) and the dense Gram-matrix cost."""
 
 
+def _too_scattered(num_blocks: int, num_pairs: int) -> bool:
+    """Whether ``num_blocks`` rectangles are too many for ``num_pairs`` pairs.
+
+    More than ``MAX_SELF_BLOCKS`` or than a quarter of the pairs: many tiny blocks would
+    compile and run slower than the dense layout (``pair_blocks``, ``block_order``).
+    """
+    return num_blocks > min(MAX_SELF_BLOCKS, max(1, num_pairs // 4))
+
+
 def pair_blocks(pairs: Any) -> tuple[tuple[int, int, int, int], ...]:
     """Split sphere pairs into row-major rectangles of contiguous indices, if they are.
 
@@ -226,8 +235,8 @@ def pair_blocks(pairs: Any) -> tuple[tuple[int, int, int, int], ...]:
             na += 1
         blocks.append((i0, i0 + na, j0, j0 + nb))
         s += na * nb
-    if len(blocks) > min(MAX_SELF_BLOCKS, max(1, len(p) // 4)):
-        return ()  # scattered pairs: many tiny blocks would cost more than the dense path
+    if _too_scattered(len(blocks), len(p)):
+        return ()
     return tuple(blocks)
 
 
@@ -248,8 +257,7 @@ def block_order(pairs: Any, num_spheres: int) -> tuple[np.ndarray, tuple]:
     Returns:
       (ordered (P, 2) int32 pairs, blocks): the pairs enumerated block after block as
       ``pair_blocks`` describes; blocks ``()`` and the pairs unchanged when there are none,
-      more rectangles than ``MAX_SELF_BLOCKS`` or than a quarter of the pairs (as in
-      ``pair_blocks``), a repeated pair or a pair of one sphere.
+      too many rectangles (as in ``pair_blocks``), a repeated pair or a pair of one sphere.
     """
     p = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     same = (p.astype(np.int32).reshape(-1, 2), ())
@@ -276,8 +284,8 @@ def block_order(pairs: Any, num_spheres: int) -> tuple[np.ndarray, tuple]:
                 block[1] = row + 1
             nxt[key] = block
         open_blocks = nxt
-    if len(blocks) > min(MAX_SELF_BLOCKS, max(1, len(p) // 4)):
-        return same  # scattered pairs: many tiny blocks cost more than the dense layout
+    if _too_scattered(len(blocks), len(p)):
+        return same
     ordered = np.array([(i, j) for a0, a1, b0, b1 in blocks
                         for i in range(a0, a1) for j in range(b0, b1)], np.int32)
     return ordered, tuple(tuple(b) for b in blocks)
