@@ -19,10 +19,12 @@ os.environ["CHOMP_JAX_CACHE_DIR"] = SUITE_CACHE
 os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
 # The suite is compile-bound (small problems, many compiled solves): XLA's backend
-# optimization level 0 compiles faster and runs these small sizes about as fast. The
+# optimization level 0 and the legacy fusion emitters compile faster and run these small
+# sizes about as fast (benchmarks/README.md, "The test suite's compile settings"). The
 # library's own defaults are untouched (benchmarks and experiments compile at the default).
 os.environ["XLA_FLAGS"] = " ".join(
-    [os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0"]).strip()
+    [os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0",
+     "--xla_cpu_use_fusion_emitters=false"]).strip()
 
 # Run filmstrips (MuJoCo offscreen renders, seconds per run) are off in the many tiny runs
 # of the CLI tests; tests/test_view.py renders and checks them explicitly.

@@ -24,9 +24,13 @@ class GDState(NamedTuple):
 
 @pytree_dataclass
 class GradientDescent(cj.Planner):
-    """Plain (non-covariant) gradient descent with a capped step: not a library planner."""
+    """Plain (non-covariant) gradient descent, each coordinate's step capped: not a library
+    planner. (A step normalised by the gradient's peak instead would amplify rounding about a
+    thousandfold per iteration near a stationary point, so that a vmapped member and its own
+    solve, compiled as different programs, would part after a few iterations.)"""
 
-    step_size: float = 0.05
+    step_size: float = 1e-3
+    max_step: float = 0.05
     obstacle_weight: float = 1000.0
     clearance: float = 0.1
     joint_limit_weight: float = 100.0
@@ -37,7 +41,8 @@ class GradientDescent(cj.Planner):
 
     name: ClassVar[str] = "gd"
     needs_gradient: ClassVar[bool] = True
-    positive_fields: ClassVar[tuple[str, ...]] = ("step_size", "obstacle_weight", "clearance")
+    positive_fields: ClassVar[tuple[str, ...]] = ("step_size", "max_step", "obstacle_weight",
+                                                  "clearance")
 
     def init(self, ctx, q0):
         return GDState(q0, jnp.asarray(jnp.inf, q0.dtype))
@@ -50,8 +55,7 @@ class GradientDescent(cj.Planner):
     def step(self, ctx, state, key):
         del key
         cost, g = jax.value_and_grad(lambda q: self.objective(ctx, q))(state.q)
-        peak = jnp.max(jnp.abs(g))
-        q = state.q - self.step_size * g / jnp.maximum(peak, 1e-12)
+        q = state.q - jnp.clip(self.step_size * g, -self.max_step, self.max_step)
         return GDState(q, cost), cost
 
 
@@ -76,7 +80,7 @@ def test_a_planner_defined_outside_the_library_runs_through_solve():
 
 def test_its_traced_fields_sweep_in_one_vmap():
     problem = seed_point2d(jnp.float64)
-    grid, axes, combos = cj.hyper_grid(GradientDescent(), step_size=[0.02, 0.05, 0.1])
+    grid, axes, combos = cj.hyper_grid(GradientDescent(), step_size=[1e-4, 3e-4, 1e-3])
     out = jax.vmap(SOLVE, in_axes=(None, axes, None))(problem, grid, jax.random.key(1))
     assert out.trajectory.shape == (3, 24, 2)
     for i, c in enumerate(combos):  # each member equals its own unbatched solve

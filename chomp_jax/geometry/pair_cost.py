@@ -71,6 +71,24 @@ def _dot(a: jax.Array | None, t, dtype) -> jax.Array:
 # Blocks of contiguous index rectangles.
 
 
+def _block_value(potential: Potential, blocks, x: jax.Array, r: jax.Array,
+                 eps: jax.Array) -> jax.Array:
+    """The value alone of the block layout (see ``block_pair_cost``).
+
+    What a call that is not differentiated traces: no derivative arrays (``_block_parts``).
+    """
+    total = jnp.zeros((), x.dtype)
+    offset = 0
+    for a0, a1, b0, b1 in blocks:
+        n = (a1 - a0) * (b1 - b0)
+        e = eps[offset:offset + n].reshape(a1 - a0, b1 - b0)
+        offset += n
+        diff = x[a0:a1, None, :] - x[None, b0:b1, :]
+        dist = jnp.sqrt(jnp.maximum(jnp.sum(diff * diff, axis=-1), _MIN_SQUARED))
+        total = total + jnp.sum(potential(dist - r[a0:a1, None] - r[None, b0:b1], e))
+    return total
+
+
 def _block_parts(potential: Potential, blocks, x: jax.Array, r: jax.Array, eps: jax.Array,
                  with_eps: bool):
     """Value and derivatives of the block layout (see ``block_pair_cost``)."""
@@ -98,7 +116,7 @@ def _block_parts(potential: Potential, blocks, x: jax.Array, r: jax.Array, eps: 
 
 @partial(jax.custom_jvp, nondiff_argnums=(0, 1))
 def _block_cost(potential, blocks, x, r, eps):
-    return _block_parts(potential, blocks, x, r, eps, with_eps=False)[0]
+    return _block_value(potential, blocks, x, r, eps)
 
 
 @partial(_block_cost.defjvp, symbolic_zeros=True)
@@ -132,13 +150,18 @@ def block_pair_cost(centers: jax.Array, radii: jax.Array, eps: jax.Array,
 # Dense S × S layout, masked to the pairs.
 
 
-def _dense_parts(potential: Potential, x: jax.Array, r: jax.Array, eps_m: jax.Array,
-                 sym: jax.Array, with_eps: bool):
-    """Value and derivatives of the dense layout (see ``dense_pair_cost``)."""
+def _dense_distances(x: jax.Array, r: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(S, S) centre distances (floored) and sphere distances, from the Gram matrix."""
     sq = jnp.sum(x * x, axis=-1)
     d2 = sq[:, None] + sq[None, :] - 2.0 * (x @ x.T)
     dist = jnp.sqrt(jnp.maximum(d2, _MIN_SQUARED))
-    d = dist - r[:, None] - r[None, :]
+    return dist, dist - r[:, None] - r[None, :]
+
+
+def _dense_parts(potential: Potential, x: jax.Array, r: jax.Array, eps_m: jax.Array,
+                 sym: jax.Array, with_eps: bool):
+    """Value and derivatives of the dense layout (see ``dense_pair_cost``)."""
+    dist, d = _dense_distances(x, r)
     c, dc, de = _potential_parts(potential, d, eps_m, with_eps)
     value = 0.5 * jnp.sum(sym * c)
     dc = sym * dc
@@ -151,7 +174,8 @@ def _dense_parts(potential: Potential, x: jax.Array, r: jax.Array, eps_m: jax.Ar
 
 @partial(jax.custom_jvp, nondiff_argnums=(0,))
 def _dense_cost(potential, x, r, eps_m, sym):
-    return _dense_parts(potential, x, r, eps_m, sym, with_eps=False)[0]
+    # The value alone, as in ``_block_cost``.
+    return 0.5 * jnp.sum(sym * potential(_dense_distances(x, r)[1], eps_m))
 
 
 @partial(_dense_cost.defjvp, symbolic_zeros=True)
