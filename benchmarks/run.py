@@ -700,9 +700,26 @@ def worker_collision(args):
     out["breakdown"] = rows
     m = host.mj_model
     moving = sum(1 for b in range(1, m.nbody) if m.body_jntnum[b] > 0)
-    out["hand_flops_per_config"] = hand_flops(
+    h = out["hand_flops_per_config"] = hand_flops(
         m.nbody - 1, moving, int(robot.num_spheres), int(np.sum(world.boxes.mask)),
         int(np.sum(world.cylinders.mask)), int(robot.self_pairs.shape[0]))
+    # The useful work by hand (XLA's count includes the placement product's zeros and every
+    # padded slot): value, and value + gradient as about 3x the value, for the rows whose
+    # structure the hand count describes.
+    hand_value = {"fk (chain)": h["fk"],
+                  "world distances + potential, given centres":
+                      h["world_distances"] + h["potential"],
+                  "obstacle cost per configuration (fk + distances + potential)":
+                      h["obstacle_cost_forward"],
+                  "self-collision cost (fk + 690 pairs)": h["fk"] + h["self_pairs"]}
+    for row in rows:
+        fv = hand_value.get(row["kernel"])
+        if fv is None:
+            continue
+        row["hand_value_fraction_of_peak"] = (
+            fv / (row["value_us_per_config"] * 1e-6) / 1e9 / peak)
+        row["hand_value_and_grad_fraction_of_peak"] = (
+            3 * fv / (row["value_and_grad_us_per_config"] * 1e-6) / 1e9 / peak)
     return out
 
 
@@ -1264,6 +1281,11 @@ def _load_str(la) -> str:
     return str(la)
 
 
+def _pct(fraction):
+    """A fraction as a percentage with two decimals (``–`` where there is none)."""
+    return _fmt(None if fraction is None else 100 * fraction, 2)
+
+
 def _fmt(x, nd=1):
     if x is None:
         return "–"
@@ -1356,8 +1378,8 @@ def tables(res: dict) -> str:
                            f"{_fmt(b['value_and_grad_compile_s'])} |")
         out.append("\n| spheres backend, chain FK | value µs/config | v+g µs/config "
                    "| XLA kFLOP/config (value / v+g) | GFLOP/s (value / v+g) "
-                   "| % of peak (value / v+g) |")
-        out.append("|---|---|---|---|---|---|")
+                   "| % of peak (value / v+g) | % of peak, hand count (value / v+g) |")
+        out.append("|---|---|---|---|---|---|---|")
         for r in sec["breakdown"]:
             out.append(f"| {r['kernel']} | {_fmt(r['value_us_per_config'], 2)} "
                        f"| {_fmt(r['value_and_grad_us_per_config'], 2)} "
@@ -1365,7 +1387,9 @@ def tables(res: dict) -> str:
                        f"{_fmt(r['xla_flops_value_and_grad_per_config'] / 1e3)} "
                        f"| {_fmt(r['value_gflops'], 2)} / {_fmt(r['value_and_grad_gflops'], 2)} "
                        f"| {_fmt(100 * r['value_fraction_of_peak'], 2)} / "
-                       f"{_fmt(100 * r['value_and_grad_fraction_of_peak'], 2)} |")
+                       f"{_fmt(100 * r['value_and_grad_fraction_of_peak'], 2)} "
+                       f"| {_pct(r.get('hand_value_fraction_of_peak'))} / "
+                       f"{_pct(r.get('hand_value_and_grad_fraction_of_peak'))} |")
         h = sec["hand_flops_per_config"]
         out.append(f"\nRough hand count per configuration (forward): FK {h['fk']:,}, world "
                    f"distances {h['world_distances']:,}, potential {h['potential']:,} → "
