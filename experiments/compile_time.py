@@ -10,6 +10,12 @@ op count (lines of the lowered module).
 
     python experiments/compile_time.py --robot panda --robot baxter --rounds 2
     python experiments/compile_time.py --robot panda --seeding local --setting suite
+    python experiments/compile_time.py --robot panda --robot baxter --solve 10
+
+With ``--solve N`` it instead measures solve time, library against legacy emitters, in one
+interpreter per robot: both programs are compiled with per-compilation options
+(``runtime.cpu_jit(..., compiler_options=...)``), then the first N problems of every scene
+are solved by both, alternating which goes first, so that both see the same machine.
 
 Settings (appended to the ``XLA_FLAGS`` this process found):
 
@@ -61,6 +67,68 @@ print(json.dumps({"scene": scene.name, "lower_s": t1 - t0, "compile_s": t2 - t1,
 """
 
 
+_SOLVE_WORKER = """
+import json, sys, time
+from functools import partial
+import jax, numpy as np
+from chomp_jax import Chomp, runtime, solve
+from chomp_jax.data import mbm_root
+from chomp_jax.problems.mbm import load_scene_folder
+from chomp_jax.robots.mujoco_robot import load_robot
+
+name, seeding, limit = sys.argv[1], sys.argv[2], int(sys.argv[3])
+folder = mbm_root() / name
+robot, _ = load_robot(folder)
+problems = [p for scene in sorted(q for q in folder.iterdir() if q.is_dir())
+            for p in load_scene_folder(scene, robot, limit=limit)]
+ps = runtime.ProblemSet.from_problems(problems)
+keys = runtime.problem_keys(0, len(ps))
+planner = Chomp()
+opts = {"library": {}, "legacy": {"xla_cpu_use_fusion_emitters": False}}
+fns, compile_s = {}, {}
+for k, o in opts.items():
+    fn = runtime.cpu_jit(partial(solve, num_waypoints=32, num_seeds=16, seeding=seeding),
+                         compiler_options=o)
+    t0 = time.perf_counter()
+    fns[k] = fn.lower(ps.take(0), planner, keys[0]).compile()
+    compile_s[k] = time.perf_counter() - t0
+times = {k: [] for k in opts}
+ok = {k: [] for k in opts}
+for i in range(len(ps)):
+    order = list(opts) if i % 2 == 0 else list(opts)[::-1]
+    for k in order:
+        t0 = time.perf_counter()
+        r = jax.block_until_ready(fns[k](ps.take(i), planner, keys[i]))
+        times[k].append(time.perf_counter() - t0)
+        ok[k].append(bool(r.success))
+print(json.dumps({"compile_s": compile_s, "times": times, "ok": ok}))
+"""
+
+
+def measure_solves(robot: str, seeding: str, limit: int) -> dict:
+    """Library vs legacy emitters on the first ``limit`` problems per scene, interleaved."""
+    env = dict(os.environ, CHOMP_JAX_CACHE_DIR="")
+    out = subprocess.run([sys.executable, "-c", _SOLVE_WORKER, robot, seeding, str(limit)],
+                         env=env, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise SystemExit(f"solve worker failed ({robot}):\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def solve_table(robots: list[str], seeding: str, limit: int) -> None:
+    """Print the interleaved solve-time table of ``--solve``."""
+    print(f"seeding={seeding!r}, the first {limit} problems of every scene, interleaved\n")
+    print("| robot | emitters | compile (s) | solved | median solve (s) | p95 (s) | total (s) |")
+    print("|---|---|---|---|---|---|---|")
+    for robot in robots:
+        got = measure_solves(robot, seeding, limit)
+        for k, ts in got["times"].items():
+            ts = np.asarray(ts)
+            print(f"| {robot} | {k} | {got['compile_s'][k]:.1f} | "
+                  f"{sum(got['ok'][k])} / {len(ts)} | {np.median(ts):.3f} | "
+                  f"{np.percentile(ts, 95):.3f} | {ts.sum():.2f} |")
+
+
 def measure(robot: str, seeding: str, flags: str) -> dict:
     """One fresh-interpreter lower and compile under ``XLA_FLAGS`` += ``flags``."""
     env = dict(os.environ, CHOMP_JAX_CACHE_DIR="")
@@ -80,8 +148,14 @@ def main(argv: list[str] | None = None) -> None:
                     help="XLA setting (repeatable; default: all)")
     ap.add_argument("--seeding", default="auto", help="solve's seeding (default auto)")
     ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--solve", type=int, default=0, metavar="N",
+                    help="time solves instead: library vs legacy emitters, interleaved, on "
+                    "the first N problems of every scene")
     args = ap.parse_args(argv)
     robots = args.robot or ["panda"]
+    if args.solve:
+        solve_table(robots, args.seeding, args.solve)
+        return
     settings = args.setting or list(SETTINGS)
     rows: dict[tuple[str, str], list[dict]] = {}
     for r in range(args.rounds):
