@@ -71,13 +71,12 @@ def _dot(a: jax.Array | None, t, dtype) -> jax.Array:
 # Blocks of contiguous index rectangles.
 
 
-def _block_value(potential: Potential, blocks, x: jax.Array, r: jax.Array,
-                 eps: jax.Array) -> jax.Array:
-    """The value alone of the block layout (see ``block_pair_cost``).
+def _each_block(blocks, x: jax.Array, r: jax.Array, eps: jax.Array):
+    """The pieces of each block of ``block_pair_cost``, in order.
 
-    What a call that is not differentiated traces: no derivative arrays (``_block_parts``).
+    Yields per block its row range, column range, clearances (a, b), centre differences
+    (a, b, 3), floored centre distances (a, b) and sphere distances (a, b).
     """
-    total = jnp.zeros((), x.dtype)
     offset = 0
     for a0, a1, b0, b1 in blocks:
         n = (a1 - a0) * (b1 - b0)
@@ -85,7 +84,18 @@ def _block_value(potential: Potential, blocks, x: jax.Array, r: jax.Array,
         offset += n
         diff = x[a0:a1, None, :] - x[None, b0:b1, :]
         dist = jnp.sqrt(jnp.maximum(jnp.sum(diff * diff, axis=-1), _MIN_SQUARED))
-        total = total + jnp.sum(potential(dist - r[a0:a1, None] - r[None, b0:b1], e))
+        yield (a0, a1), (b0, b1), e, diff, dist, dist - r[a0:a1, None] - r[None, b0:b1]
+
+
+def _block_value(potential: Potential, blocks, x: jax.Array, r: jax.Array,
+                 eps: jax.Array) -> jax.Array:
+    """The value alone of the block layout (see ``block_pair_cost``).
+
+    What a call that is not differentiated traces: no derivative arrays (``_block_parts``).
+    """
+    total = jnp.zeros((), x.dtype)
+    for _, _, e, _, _, d in _each_block(blocks, x, r, eps):
+        total = total + jnp.sum(potential(d, e))
     return total
 
 
@@ -96,14 +106,7 @@ def _block_parts(potential: Potential, blocks, x: jax.Array, r: jax.Array, eps: 
     gx = jnp.zeros_like(x)
     gr = jnp.zeros_like(r)
     ge = []
-    offset = 0
-    for a0, a1, b0, b1 in blocks:
-        n = (a1 - a0) * (b1 - b0)
-        e = eps[offset:offset + n].reshape(a1 - a0, b1 - b0)
-        offset += n
-        diff = x[a0:a1, None, :] - x[None, b0:b1, :]
-        dist = jnp.sqrt(jnp.maximum(jnp.sum(diff * diff, axis=-1), _MIN_SQUARED))
-        d = dist - r[a0:a1, None] - r[None, b0:b1]
+    for (a0, a1), (b0, b1), e, diff, dist, d in _each_block(blocks, x, r, eps):
         c, dc, de = _potential_parts(potential, d, e, with_eps)
         total = total + jnp.sum(c)
         f = (dc / dist)[..., None] * diff
