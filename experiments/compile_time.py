@@ -42,7 +42,7 @@ SETTINGS = {
     "suite": "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false",
 }
 
-_WORKER = """
+_PREAMBLE = """
 import json, sys, time
 from functools import partial
 import jax
@@ -51,36 +51,29 @@ from chomp_jax.data import mbm_root
 from chomp_jax.problems.mbm import load_scene_folder
 from chomp_jax.robots.mujoco_robot import load_robot
 
-name, seeding = sys.argv[1], sys.argv[2]
-folder = mbm_root() / name
+folder = mbm_root() / sys.argv[1]
+seeding = sys.argv[2]
 robot, _ = load_robot(folder)
-scene = sorted(p for p in folder.iterdir() if p.is_dir())[0]
-problem = load_scene_folder(scene, robot, limit=1)[0]
+scenes = sorted(p for p in folder.iterdir() if p.is_dir())
+"""
+"""What both workers start with: the robot folder (argv 1), the seeding (argv 2), its scenes."""
+
+_WORKER = _PREAMBLE + """
+problem = load_scene_folder(scenes[0], robot, limit=1)[0]
 fn = runtime.cpu_jit(partial(solve, num_waypoints=32, num_seeds=16, seeding=seeding))
 t0 = time.perf_counter()
 low = fn.lower(problem, Chomp(), jax.random.key(0))
 t1 = time.perf_counter()
 low.compile()
 t2 = time.perf_counter()
-print(json.dumps({"scene": scene.name, "lower_s": t1 - t0, "compile_s": t2 - t1,
+print(json.dumps({"scene": scenes[0].name, "lower_s": t1 - t0, "compile_s": t2 - t1,
                   "ops": low.as_text().count("\\n")}))
 """
 
 
-_SOLVE_WORKER = """
-import json, sys, time
-from functools import partial
-import jax, numpy as np
-from chomp_jax import Chomp, runtime, solve
-from chomp_jax.data import mbm_root
-from chomp_jax.problems.mbm import load_scene_folder
-from chomp_jax.robots.mujoco_robot import load_robot
-
-name, seeding, limit = sys.argv[1], sys.argv[2], int(sys.argv[3])
-folder = mbm_root() / name
-robot, _ = load_robot(folder)
-problems = [p for scene in sorted(q for q in folder.iterdir() if q.is_dir())
-            for p in load_scene_folder(scene, robot, limit=limit)]
+_SOLVE_WORKER = _PREAMBLE + """
+limit = int(sys.argv[3])
+problems = [p for scene in scenes for p in load_scene_folder(scene, robot, limit=limit)]
 ps = runtime.ProblemSet.from_problems(problems)
 keys = runtime.problem_keys(0, len(ps))
 planner = Chomp()
@@ -105,13 +98,14 @@ print(json.dumps({"compile_s": compile_s, "times": times, "ok": ok}))
 """
 
 
-def measure_solves(robot: str, seeding: str, limit: int) -> dict:
-    """Library vs legacy emitters on the first ``limit`` problems per scene, interleaved."""
+def run_worker(code: str, args: list[str], flags: str = "") -> dict:
+    """Run a worker in a fresh interpreter (cache off, ``XLA_FLAGS`` += ``flags``); its JSON."""
     env = dict(os.environ, CHOMP_JAX_CACHE_DIR="")
-    out = subprocess.run([sys.executable, "-c", _SOLVE_WORKER, robot, seeding, str(limit)],
-                         env=env, capture_output=True, text=True, check=False)
+    env["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), flags]).strip()
+    out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True,
+                         text=True, check=False)
     if out.returncode != 0:
-        raise SystemExit(f"solve worker failed ({robot}):\n{out.stderr[-2000:]}")
+        raise SystemExit(f"worker failed ({' '.join(args)}, {flags!r}):\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -121,23 +115,12 @@ def solve_table(robots: list[str], seeding: str, limit: int) -> None:
     print("| robot | emitters | compile (s) | solved | median solve (s) | p95 (s) | total (s) |")
     print("|---|---|---|---|---|---|---|")
     for robot in robots:
-        got = measure_solves(robot, seeding, limit)
+        got = run_worker(_SOLVE_WORKER, [robot, seeding, str(limit)])
         for k, ts in got["times"].items():
             ts = np.asarray(ts)
             print(f"| {robot} | {k} | {got['compile_s'][k]:.1f} | "
                   f"{sum(got['ok'][k])} / {len(ts)} | {np.median(ts):.3f} | "
                   f"{np.percentile(ts, 95):.3f} | {ts.sum():.2f} |")
-
-
-def measure(robot: str, seeding: str, flags: str) -> dict:
-    """One fresh-interpreter lower and compile under ``XLA_FLAGS`` += ``flags``."""
-    env = dict(os.environ, CHOMP_JAX_CACHE_DIR="")
-    env["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), flags]).strip()
-    out = subprocess.run([sys.executable, "-c", _WORKER, robot, seeding], env=env,
-                         capture_output=True, text=True, check=False)
-    if out.returncode != 0:
-        raise SystemExit(f"worker failed ({robot}, {flags!r}):\n{out.stderr[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -161,7 +144,7 @@ def main(argv: list[str] | None = None) -> None:
     for r in range(args.rounds):
         for robot in robots:
             for name in settings:
-                got = measure(robot, args.seeding, SETTINGS[name])
+                got = run_worker(_WORKER, [robot, args.seeding], SETTINGS[name])
                 rows.setdefault((robot, name), []).append(got)
                 print(f"round {r + 1}: {robot} {name}: lower {got['lower_s']:.1f} s, "
                       f"compile {got['compile_s']:.1f} s", file=sys.stderr, flush=True)
