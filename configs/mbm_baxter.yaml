@@ -16,7 +16,7 @@ robot:
   path: null          # null: the folder holding the scene folders (baxter/)
 backend: spheres
 num_waypoints: 32
-num_seeds: 16
+num_seeds: 8
 batch_size: 1
 seed: 0
 out: runs/mbm_baxter

@@ -12,7 +12,7 @@ robot:
   path: null          # null: the folder holding the scene folders (panda/)
 backend: spheres
 num_waypoints: 32
-num_seeds: 16
+num_seeds: 8
 batch_size: 1
 seed: 0
 out: runs/mbm_panda

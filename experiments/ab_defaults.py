@@ -9,7 +9,7 @@ the loaded ``Robot`` (e.g. ``{"robot.self_blocks": []}``: the self-collision cos
 dense Gram form) and ``"reference.world_distance": true`` the world distance with the
 minimum over obstacles differentiated by plain autodiff (the layout before
 ``geometry.world_distance`` differentiated only the nearest obstacle). Every variant solves every
-problem with CHOMP's defaults otherwise (T = 32, 16 seeds, as the mbm configs), the calls
+problem with CHOMP's defaults otherwise (T = 32, 8 seeds, as the mbm configs), the calls
 interleaved problem by problem so that machine load weighs on all alike, and every success
 is confirmed by MuJoCo C (``check_trajectory_mujoco`` on the spline through the waypoints,
 sampled at most 0.005 rad per joint apart). Prints one row per variant and scene: solved /
@@ -114,7 +114,7 @@ def main() -> None:
     for name, ov in variants:
         opts = {k[6:]: v for k, v in ov.items() if k.startswith("solve.")}
         fns[name] = runtime.cpu_jit(
-            partial(solve, **{"num_waypoints": 32, "num_seeds": 16, **opts})
+            partial(solve, **{"num_waypoints": 32, "num_seeds": 8, **opts})
         )
     planners = {
         name: dataclasses.replace(

@@ -2,8 +2,8 @@
 
 Each measurement runs in a fresh interpreter (XLA reads ``XLA_FLAGS`` once, when its backend
 starts), lowers ``solve`` for the first problem of a robot's first scene (CHOMP's defaults,
-T = 32, 16 seeds, as the mbm configs, through ``runtime.cpu_jit`` as the CLI compiles it)
-and compiles it, with the persistent compilation cache off. Settings are interleaved, round
+T = 32, 8 seeds as the mbm configs or ``--num-seeds``, through ``runtime.cpu_jit`` as the
+CLI compiles it) and compiles it, with the persistent compilation cache off. Settings are interleaved, round
 after round, so that a machine whose speed drifts affects them alike; the table gives the
 median over rounds of the tracing and lowering time, the XLA compile time and the StableHLO
 op count (lines of the lowered module).
@@ -12,17 +12,23 @@ op count (lines of the lowered module).
     python experiments/compile_time.py --robot panda --seeding local --setting suite
     python experiments/compile_time.py --robot panda --robot baxter --solve 10
 
-With ``--solve N`` it instead measures solve time, library against legacy emitters, in one
-interpreter per robot: both programs are compiled with per-compilation options
-(``runtime.cpu_jit(..., compiler_options=...)``), then the first N problems of every scene
-are solved by both, alternating which goes first, so that both see the same machine.
+With ``--solve N`` it instead measures solve time of the chosen settings (default: library
+and legacy) in one interpreter per robot: every program is compiled with per-compilation
+options (``runtime.cpu_jit(..., compiler_options=...)``), then the first N problems of every
+scene are solved by each, the order rotating from problem to problem, so that all see the
+same machine.
 
-Settings (appended to the ``XLA_FLAGS`` this process found):
+    python experiments/compile_time.py --robot baxter --solve 5 --setting library \
+        --setting level1 --setting level2
+
+Settings (XLA debug options: appended to the ``XLA_FLAGS`` this process found, or passed as
+per-compilation options):
 
 * ``library``: the library's own options (what a user gets);
-* ``legacy``: XLA:CPU's legacy fusion emitters (``--xla_cpu_use_fusion_emitters=false``);
-* ``level0``: XLA's backend optimization level 0;
-* ``suite``: both, as ``tests/conftest.py`` compiles the test suite.
+* ``legacy``: XLA:CPU's legacy fusion emitters (``xla_cpu_use_fusion_emitters=false``);
+* ``level0``, ``level1``, ``level2``: XLA's backend (LLVM) optimization level, default 3;
+* ``cheap_llvm``: ``xla_llvm_disable_expensive_passes=true``;
+* ``suite``: level 0 and legacy emitters, as ``tests/conftest.py`` compiles the test suite.
 """
 
 from __future__ import annotations
@@ -35,12 +41,21 @@ import sys
 
 import numpy as np
 
-SETTINGS = {
-    "library": "",
-    "legacy": "--xla_cpu_use_fusion_emitters=false",
-    "level0": "--xla_backend_optimization_level=0",
-    "suite": "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false",
+SETTINGS: dict[str, dict[str, bool | int]] = {
+    "library": {},
+    "legacy": {"xla_cpu_use_fusion_emitters": False},
+    "level0": {"xla_backend_optimization_level": 0},
+    "level1": {"xla_backend_optimization_level": 1},
+    "level2": {"xla_backend_optimization_level": 2},
+    "cheap_llvm": {"xla_llvm_disable_expensive_passes": True},
+    "suite": {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False},
 }
+"""Each setting's XLA debug options (on top of the library's own)."""
+
+
+def flags(setting: str) -> str:
+    """A setting as ``XLA_FLAGS`` text (``--name=value`` each)."""
+    return " ".join(f"--{k}={str(v).lower()}" for k, v in SETTINGS[setting].items())
 
 _PREAMBLE = """
 import json, sys, time
@@ -53,14 +68,15 @@ from chomp_jax.robots.mujoco_robot import load_robot
 
 folder = mbm_root() / sys.argv[1]
 seeding = sys.argv[2]
+num_seeds = int(sys.argv[3])
 robot, _ = load_robot(folder)
 scenes = sorted(p for p in folder.iterdir() if p.is_dir())
 """
-"""What both workers start with: the robot folder (argv 1), the seeding (argv 2), its scenes."""
+"""What both workers start with: the robot folder, seeding and seed count (argv 1-3), scenes."""
 
 _WORKER = _PREAMBLE + """
 problem = load_scene_folder(scenes[0], robot, limit=1)[0]
-fn = runtime.cpu_jit(partial(solve, num_waypoints=32, num_seeds=16, seeding=seeding))
+fn = runtime.cpu_jit(partial(solve, num_waypoints=32, num_seeds=num_seeds, seeding=seeding))
 t0 = time.perf_counter()
 low = fn.lower(problem, Chomp(), jax.random.key(0))
 t1 = time.perf_counter()
@@ -72,15 +88,15 @@ print(json.dumps({"scene": scenes[0].name, "lower_s": t1 - t0, "compile_s": t2 -
 
 
 _SOLVE_WORKER = _PREAMBLE + """
-limit = int(sys.argv[3])
+limit = int(sys.argv[4])
+opts = json.loads(sys.argv[5])
 problems = [p for scene in scenes for p in load_scene_folder(scene, robot, limit=limit)]
 ps = runtime.ProblemSet.from_problems(problems)
 keys = runtime.problem_keys(0, len(ps))
 planner = Chomp()
-opts = {"library": {}, "legacy": {"xla_cpu_use_fusion_emitters": False}}
 fns, compile_s = {}, {}
 for k, o in opts.items():
-    fn = runtime.cpu_jit(partial(solve, num_waypoints=32, num_seeds=16, seeding=seeding),
+    fn = runtime.cpu_jit(partial(solve, num_waypoints=32, num_seeds=num_seeds, seeding=seeding),
                          compiler_options=o)
     t0 = time.perf_counter()
     fns[k] = fn.lower(ps.take(0), planner, keys[0]).compile()
@@ -88,7 +104,7 @@ for k, o in opts.items():
 times = {k: [] for k in opts}
 ok = {k: [] for k in opts}
 for i in range(len(ps)):
-    order = list(opts) if i % 2 == 0 else list(opts)[::-1]
+    order = list(opts)[i % len(opts):] + list(opts)[:i % len(opts)]
     for k in order:
         t0 = time.perf_counter()
         r = jax.block_until_ready(fns[k](ps.take(i), planner, keys[i]))
@@ -109,13 +125,16 @@ def run_worker(code: str, args: list[str], flags: str = "") -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def solve_table(robots: list[str], seeding: str, limit: int) -> None:
+def solve_table(robots: list[str], seeding: str, num_seeds: int, limit: int,
+                settings: list[str]) -> None:
     """Print the interleaved solve-time table of ``--solve``."""
-    print(f"seeding={seeding!r}, the first {limit} problems of every scene, interleaved\n")
-    print("| robot | emitters | compile (s) | solved | median solve (s) | p95 (s) | total (s) |")
+    print(f"seeding={seeding!r}, {num_seeds} seeds, the first {limit} problems of every "
+          "scene, interleaved\n")
+    print("| robot | setting | compile (s) | solved | median solve (s) | p95 (s) | total (s) |")
     print("|---|---|---|---|---|---|---|")
+    opts = json.dumps({k: SETTINGS[k] for k in settings})
     for robot in robots:
-        got = run_worker(_SOLVE_WORKER, [robot, seeding, str(limit)])
+        got = run_worker(_SOLVE_WORKER, [robot, seeding, str(num_seeds), str(limit), opts])
         for k, ts in got["times"].items():
             ts = np.asarray(ts)
             print(f"| {robot} | {k} | {got['compile_s'][k]:.1f} | "
@@ -130,30 +149,35 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--setting", action="append", choices=sorted(SETTINGS),
                     help="XLA setting (repeatable; default: all)")
     ap.add_argument("--seeding", default="auto", help="solve's seeding (default auto)")
+    ap.add_argument("--num-seeds", type=int, default=8, help="solve's seeds (default 8, "
+                    "as the mbm configs)")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--solve", type=int, default=0, metavar="N",
-                    help="time solves instead: library vs legacy emitters, interleaved, on "
-                    "the first N problems of every scene")
+                    help="time solves instead: the settings (default library and legacy), "
+                    "interleaved, on the first N problems of every scene")
     args = ap.parse_args(argv)
     robots = args.robot or ["panda"]
     if args.solve:
-        solve_table(robots, args.seeding, args.solve)
+        solve_table(robots, args.seeding, args.num_seeds, args.solve,
+                    args.setting or ["library", "legacy"])
         return
     settings = args.setting or list(SETTINGS)
     rows: dict[tuple[str, str], list[dict]] = {}
     for r in range(args.rounds):
         for robot in robots:
             for name in settings:
-                got = run_worker(_WORKER, [robot, args.seeding], SETTINGS[name])
+                got = run_worker(_WORKER, [robot, args.seeding, str(args.num_seeds)],
+                                 flags(name))
                 rows.setdefault((robot, name), []).append(got)
                 print(f"round {r + 1}: {robot} {name}: lower {got['lower_s']:.1f} s, "
                       f"compile {got['compile_s']:.1f} s", file=sys.stderr, flush=True)
-    print(f"seeding={args.seeding!r}, median of {args.rounds} round(s)\n")
+    print(f"seeding={args.seeding!r}, {args.num_seeds} seeds, median of {args.rounds} "
+          "round(s)\n")
     print("| robot | scene | setting | XLA_FLAGS added | lower (s) | compile (s) | StableHLO ops |")
     print("|---|---|---|---|---|---|---|")
     for (robot, name), got in rows.items():
         med = {k: float(np.median([g[k] for g in got])) for k in ("lower_s", "compile_s")}
-        print(f"| {robot} | {got[0]['scene']} | {name} | `{SETTINGS[name] or '—'}` | "
+        print(f"| {robot} | {got[0]['scene']} | {name} | `{flags(name) or '—'}` | "
               f"{med['lower_s']:.1f} | {med['compile_s']:.1f} | {got[0]['ops']:,} |")
 
 

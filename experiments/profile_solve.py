@@ -1,7 +1,7 @@
 """Where a solve's time goes, on MotionBenchMaker scenes of any robot folder.
 
 For the first ``--limit`` problems of each scene it solves with CHOMP's defaults (T = 32,
-16 seeds, as the mbm configs) and prints, per problem, the time, status, iterations of the
+8 seeds, as the mbm configs) and prints, per problem, the time, status, iterations of the
 returned seed, whether the global stage ran and the returned seed (−1: the global path's
 waypoints). On the first problem it then times the pieces one block is made of, each jitted
 on its own: one CHOMP iteration of all seeds (value and gradient of the objective, and of
@@ -91,7 +91,7 @@ def main() -> None:
     ap.add_argument("scenes", nargs="+")
     ap.add_argument("--robot", default="baxter", help="robot folder under motionbenchmaker/")
     ap.add_argument("--limit", type=int, default=5)
-    ap.add_argument("--num-seeds", type=int, default=16)
+    ap.add_argument("--num-seeds", type=int, default=8)
     ap.add_argument("--no-pieces", action="store_true")
     ap.add_argument("--out", default=None, help="JSON file with per-problem rows")
     args = ap.parse_args()

@@ -1,7 +1,7 @@
 """Time of each cost term of one CHOMP iteration, old layouts against the library's, interleaved.
 
 On the first problem of a MotionBenchMaker scene of any robot folder, with the seeds a
-solve starts from (T = 32, 16 seeds, as the mbm configs), it jits the value and gradient
+solve starts from (T = 32, 8 seeds, as the mbm configs), it jits the value and gradient
 (over all seeds, ``jax.vmap``) of: the sphere centres alone (forward kinematics), the world
 term (``costs.obstacle_costs``), the self-collision term (``costs.self_collision_costs``)
 and the whole CHOMP objective, next to reference layouts kept here for comparison:
@@ -64,7 +64,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scene")
     ap.add_argument("--robot", default="baxter", help="robot folder under motionbenchmaker/")
-    ap.add_argument("--num-seeds", type=int, default=16)
+    ap.add_argument("--num-seeds", type=int, default=8)
     ap.add_argument("--reps", type=int, default=15)
     args = ap.parse_args()
     robot, _ = load_robot(mbm_root() / args.robot)

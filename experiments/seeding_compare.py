@@ -1,7 +1,7 @@
 """``seeding="auto"`` (the default) against ``seeding="local"`` on MotionBenchMaker scenes.
 
 For every problem of the given scenes, both settings solve it with CHOMP's defaults (T = 32,
-16 seeds, as ``configs/mbm_panda.yaml``), one compiled function each, the two calls
+8 seeds, as ``configs/mbm_panda.yaml``), one compiled function each, the two calls
 interleaved problem by problem so that machine load weighs on both alike. Every success of
 either is confirmed independently by MuJoCo C (``check_trajectory_mujoco`` on the spline
 through the waypoints that solve checks, sampled at most 0.005 rad per joint apart). Prints
@@ -46,7 +46,7 @@ def main() -> None:
     ap.add_argument("scenes", nargs="+")
     ap.add_argument("--robot", default="panda", help="robot folder under motionbenchmaker/")
     ap.add_argument("--limit", type=int, default=None)
-    ap.add_argument("--num-seeds", type=int, default=16)
+    ap.add_argument("--num-seeds", type=int, default=8)
     ap.add_argument("--out", default=None, help="JSON file with per-problem rows")
     args = ap.parse_args()
     robot, _ = load_robot(mbm_root() / args.robot)

@@ -1,6 +1,6 @@
 """Timed trajectories of solved MotionBenchMaker Panda problems (issue 14).
 
-Solves the Panda dev scenes with CHOMP's defaults (T = 32, 16 seeds, batch 1, as
+Solves the Panda dev scenes with CHOMP's defaults (T = 32, 8 seeds, batch 1, as
 ``configs/mbm_panda.yaml``; solve validates the natural C² spline through the waypoints),
 confirms each solution's spline with MuJoCo C (``densify_path(..., "spline")``, 0.005 rad),
 times every spline under the Panda's
@@ -51,7 +51,7 @@ def solve_scene(robot, scene, limit, num_waypoints, weights, seed=0):
     problems = load_scene_folder(mbm_root() / "panda" / scene, robot, limit=limit)
     ps = runtime.ProblemSet.from_problems(problems)
     planner = cj.Chomp() if weights is None else cj.Chomp(derivative_weights=tuple(weights))
-    opts = {"num_waypoints": num_waypoints, "num_seeds": 16}
+    opts = {"num_waypoints": num_waypoints, "num_seeds": 8}
     out = runtime.solve_batched(ps, planner, runtime.problem_keys(seed, len(ps)), opts,
                                 batch_size=1, warmup=True)
     return ps, out

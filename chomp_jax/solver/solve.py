@@ -119,9 +119,10 @@ never kept), at most ``num_seeds - 1`` of them. The others restart along the glo
 non-finite flags cleared; kept seeds keep their state, flags and iteration counts. Local
 seeds that are still in collision when the first global stage runs often leave it a few
 blocks later, so discarding all of them for the path's loses those; 0: every seed
-restarts along the path. Four (a quarter of the 16 seeds of the MotionBenchMaker configs):
-on all 300 MotionBenchMaker Baxter problems, 4 solved 236 of the 245 feasible against 232
-with 0 (benchmarks/README, "Restarts that keep the best local seeds")."""
+restarts along the path. Four: with the 16 seeds the MotionBenchMaker configs had then, on
+all 300 MotionBenchMaker Baxter problems, 4 solved 236 of the 245 feasible against 232 with
+0 (benchmarks/README, "Restarts that keep the best local seeds"); the configs' 8 seeds keep
+4 too (benchmarks/README, "Eight seeds by default")."""
 
 GLOBAL_FIRST_ITERATIONS = 32
 """Iteration budget of the first global-stage run of ``seeding="auto"`` (later runs get
