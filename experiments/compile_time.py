@@ -3,10 +3,10 @@
 Each measurement runs in a fresh interpreter (XLA reads ``XLA_FLAGS`` once, when its backend
 starts), lowers ``solve`` for the first problem of a robot's first scene (CHOMP's defaults,
 T = 32, 8 seeds as the mbm configs or ``--num-seeds``, through ``runtime.cpu_jit`` as the
-CLI compiles it) and compiles it, with the persistent compilation cache off. Settings are interleaved, round
-after round, so that a machine whose speed drifts affects them alike; the table gives the
-median over rounds of the tracing and lowering time, the XLA compile time and the StableHLO
-op count (lines of the lowered module).
+CLI compiles it) and compiles it, with the persistent compilation cache off. Settings are
+interleaved, round after round, so that a machine whose speed drifts affects them alike; the
+table gives the median over rounds of the tracing and lowering time, the XLA compile time
+and the StableHLO op count (lines of the lowered module).
 
     python experiments/compile_time.py --robot panda --robot baxter --rounds 2
     python experiments/compile_time.py --robot panda --seeding local --setting suite

@@ -24,7 +24,7 @@ from chomp_jax import (
 )
 from chomp_jax.geometry import world_distance
 from chomp_jax.problems.builtin import seed_point2d, spheres_world
-from chomp_jax.solver.check import CHECK_MARGIN
+from chomp_jax.solver.check import CHECK_MARGIN, waypoint_clearance
 
 T, S = 24, 4
 CHECK_POINTS = 1024
@@ -175,6 +175,36 @@ def test_fine_check_agrees_with_dense_numpy(case, curve):
         assert bool(info.valid) == expected_valid[case]
     if case == "straight_line":
         np.testing.assert_allclose(float(info.min_distance), -0.5, atol=spacing)
+
+
+@pytest.mark.parametrize("curve", ["linear", "spline"])
+@pytest.mark.parametrize("case", CHECK_CASES)
+def test_fine_check_given_the_waypoint_clearance(case, curve):
+    # Free waypoints: the same check, field for field (two compiled programs: floats to
+    # rounding). A waypoint in collision: no chunk runs, and the check describes the
+    # waypoints alone (NumPy distances to the disc).
+    problem = seed_point2d()
+    traj = jnp.asarray(_check_case(case))
+    at_w = jax.jit(waypoint_clearance)(problem, traj)
+    np.testing.assert_allclose(np.asarray(at_w), np.linalg.norm(traj, axis=1) - 0.5,
+                               atol=1e-12)
+    plain = fine_check_jit(problem, traj, 0.005, CHECK_POINTS, curve=curve)
+    given = fine_check_jit(problem, traj, 0.005, CHECK_POINTS, curve=curve,
+                           waypoint_clearance=at_w)
+    if case == "straight_line":
+        assert float(np.min(at_w)) < 0.0
+        assert not bool(given.valid) and not bool(given.collision_free)
+        assert not bool(plain.valid)
+        assert float(given.min_distance) == float(np.min(at_w))
+        assert float(given.spacing) == pytest.approx(
+            float(np.max(np.abs(np.diff(np.asarray(traj), axis=0)))), abs=1e-12)
+        assert float(plain.spacing) <= 0.005  # the full check sampled the curve finely
+        assert bool(given.endpoints_free) and bool(given.finite) and bool(given.in_limits)
+    else:
+        assert float(np.min(at_w)) >= 0.0
+        for a, b in zip(jax.tree_util.tree_leaves(given), jax.tree_util.tree_leaves(plain),
+                        strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=0, atol=1e-12)
 
 
 def test_fine_check_keeps_a_margin_unless_an_endpoint_has_less():

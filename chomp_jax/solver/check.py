@@ -92,7 +92,8 @@ MAX_CHECK_CHUNKS = 16
 
 def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
                max_chunks: int = MAX_CHECK_CHUNKS, curve: str = "spline",
-               terms: Sequence[CostTerm] = ()) -> Check:
+               terms: Sequence[CostTerm] = (),
+               waypoint_clearance: jax.Array | None = None) -> Check:
     """Validate a trajectory at fine resolution, independently of the optimizer's cost.
 
     ``curve`` is the motion between the waypoints that is validated: ``"spline"`` (default)
@@ -125,6 +126,14 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
       terms: ``chomp_jax.CostTerm`` s; each constraint among them must hold (g ≥ 0) at
         every checked configuration (the waypoints and the samples of every chunk) for a
         per-configuration term, on the waypoints for a trajectory term. Costs are ignored.
+      waypoint_clearance: optional (T,) smallest world or self distance at each waypoint,
+        as ``trajectory_clearance`` gives it (the caller's coarse check). Where a waypoint
+        is in collision (a value < 0) the trajectory cannot pass, so no chunk runs (a
+        traced condition: one compiled check serves both cases). The check then reports
+        the waypoints alone as its checked configurations: ``collision_free`` and
+        ``valid`` are False, ``min_distance`` is the waypoints' smallest distance,
+        ``spacing`` their largest per-joint step, and ``in_limits`` and the
+        per-configuration constraint terms cover the waypoints only.
 
     Returns:
       ``Check`` of () arrays.
@@ -174,12 +183,25 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
                 finite & jnp.all(jnp.isfinite(clearance)), clearance[:num], pts[-1],
                 jnp.maximum(gap, jnp.max(steps)), inside, g_min)
 
-    # At least one chunk runs, so the initial values never survive.
+    g0 = jnp.full((len(terms),), jnp.inf, dtype)
+    if waypoint_clearance is None:
+        # At least one chunk runs, so the initial values never survive.
+        skip = jnp.zeros((), bool)
+        init = (jnp.full((), jnp.inf, dtype), jnp.ones((), bool),
+                jnp.zeros(traj.shape[:1], dtype))
+    else:
+        # Waypoints in collision: no chunk runs and the waypoints' own values are the
+        # result. Otherwise the chunks start from the same values as without them.
+        at_w = jnp.asarray(waypoint_clearance, dtype)
+        skip = jnp.min(at_w) < 0.0
+        init = (jnp.where(skip, jnp.min(at_w), jnp.inf),
+                jnp.where(skip, jnp.all(jnp.isfinite(at_w)), True), at_w)
+        if per_config:
+            g0 = jnp.where(skip, configuration_minima(terms, problem, traj), g0)
     _, min_d, finite_d, at_waypoints, last, gap, inside, g_min = jax.lax.while_loop(
-        lambda carry: carry[0] < chunks, body,
-        (jnp.zeros((), jnp.int32), jnp.full((), jnp.inf, dtype), jnp.ones((), bool),
-         jnp.zeros(traj.shape[:1], dtype), traj[0], jnp.zeros((), dtype),
-         jnp.ones((), bool), jnp.full((len(terms),), jnp.inf, dtype)))
+        lambda carry: (carry[0] < chunks) & ~skip, body,
+        (jnp.zeros((), jnp.int32), *init, traj[0], jnp.zeros((), dtype),
+         jnp.ones((), bool), g0))
     if curve == "linear":
         # Together with the waypoints no gap between checked configurations exceeds one
         # cell (the samples lie on the segments, in limits when the waypoints are).
@@ -187,6 +209,8 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
         inside = jnp.ones((), bool)
     else:
         spacing = jnp.maximum(gap, jnp.max(jnp.abs(traj[-1] - last)))
+    # A skipped check's configurations are the waypoints.
+    spacing = jnp.where(skip, jnp.max(jnp.abs(jnp.diff(traj, axis=0))), spacing)
     endpoints_free = (at_waypoints[0] >= 0.0) & (at_waypoints[-1] >= 0.0)
     # Interior waypoints within the limits, endpoints within ENDPOINT_LIMIT_TOLERANCE.
     interior = jnp.arange(num)[:, None] % (num - 1) != 0
@@ -212,7 +236,12 @@ def fine_check(problem: Any, traj: jax.Array, resolution, check_points: int,
                  constraint_min=constraint_min)
 
 
+def waypoint_clearance(problem: Any, traj: jax.Array) -> jax.Array:
+    """(T,) smallest world or self distance at each waypoint of one trajectory (coarse)."""
+    world_min, self_min = trajectory_clearance(problem, traj)
+    return jnp.minimum(world_min, self_min)
+
+
 def min_clearance(problem: Any, traj: jax.Array) -> jax.Array:
     """Smallest world or self distance over the waypoints of one trajectory (coarse)."""
-    world_min, self_min = trajectory_clearance(problem, traj)
-    return jnp.minimum(jnp.min(world_min), jnp.min(self_min))
+    return jnp.min(waypoint_clearance(problem, traj))

@@ -29,7 +29,13 @@ from chomp_jax.collision import CollisionBackend, get_backend
 from chomp_jax.goals.kinds import goal_kind
 from chomp_jax.planners.base import PlanContext, Planner
 from chomp_jax.planners.metric import make_metric
-from chomp_jax.solver.check import CURVES, MAX_CHECK_CHUNKS, Check, fine_check, min_clearance
+from chomp_jax.solver.check import (
+    CURVES,
+    MAX_CHECK_CHUNKS,
+    Check,
+    fine_check,
+    waypoint_clearance,
+)
 from chomp_jax.solver.differentiable import guard_inputs
 from chomp_jax.solver.goal_set import NUM_GOALS, solve_goal_set
 from chomp_jax.solver.result import Result
@@ -569,8 +575,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         # stage's trigger looks at the clearance alone (its search ignores the terms).
         # While polishing, the candidate is the seed of lowest objective among those that
         # can pass (rank ≥ 0), the best-ranked seed where none can.
-        coarse = jnp.where(nonfinite, -jnp.inf,
-                           jax.vmap(lambda t: min_clearance(problem, t))(trajs))
+        at_waypoints = jax.vmap(lambda t: waypoint_clearance(problem, t))(trajs)  # (S, T)
+        coarse = jnp.where(nonfinite, -jnp.inf, jnp.min(at_waypoints, axis=1))
         rank = coarse
         if any(t.is_constraint for t in terms):
             g = jax.vmap(lambda t: waypoint_constraint_min(terms, problem, t))(trajs)
@@ -580,8 +586,10 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             free = rank >= 0.0
             cheapest = jnp.argmin(jnp.where(free, costs, jnp.inf))
             cand = jnp.where(polishing & jnp.any(free), cheapest, cand)
+        # A candidate in collision at a waypoint cannot pass: its check runs no chunk
+        # (``fine_check(waypoint_clearance=...)``), and reports its waypoints.
         check = fine_check(problem, trajs[cand], check_resolution, check_points,
-                           max_check_chunks, curve, terms)
+                           max_check_chunks, curve, terms, at_waypoints[cand])
         return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
                 coarse[cand], rank)
 
