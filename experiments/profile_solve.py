@@ -6,7 +6,8 @@ returned seed, whether the global stage ran and the returned seed (−1: the glo
 waypoints). On the first problem it then times the pieces one block is made of, each jitted
 on its own: one CHOMP iteration of all seeds (value and gradient of the objective, and of
 its world and self-collision terms alone), the coarse waypoint clearance of every seed, one
-fine check of the straight line, and the global stage at both of its budgets.
+fine check of the straight line, and the global stage at both of its budgets (from the
+endpoints, unguided, at the solve's edge resolution and margin).
 
     python experiments/profile_solve.py --robot baxter --limit 5 bookshelf_tall_easy
 """
@@ -30,7 +31,12 @@ from chomp_jax.robots.mujoco_robot import load_robot
 from chomp_jax.solver.check import fine_check, min_clearance
 from chomp_jax.solver.rrt import MAX_ITERATIONS, rrt_connect
 from chomp_jax.solver.seeds import make_seeds
-from chomp_jax.solver.solve import GLOBAL_FIRST_ITERATIONS, plan_context
+from chomp_jax.solver.solve import (
+    GLOBAL_FIRST_ITERATIONS,
+    GLOBAL_MARGIN,
+    GLOBAL_RESOLUTION_FACTOR,
+    plan_context,
+)
 
 
 def timed(fn, *args, reps: int = 5) -> tuple[float, float]:
@@ -72,7 +78,8 @@ def pieces(prob, planner, num_seeds: int, num_waypoints: int) -> dict[str, float
     out["fine_check_line"] = timed(check, seeds[0])[1]
     for budget in (GLOBAL_FIRST_ITERATIONS, MAX_ITERATIONS):
         rrt = runtime.cpu_jit(
-            lambda k, b=budget: rrt_connect(prob, k, 0.01, max_iterations=b, margin=0.005)
+            lambda k, b=budget: rrt_connect(prob, k, GLOBAL_RESOLUTION_FACTOR * 0.005,
+                                            max_iterations=b, margin=GLOBAL_MARGIN)
         )
         ts, found = [], []
         jax.block_until_ready(rrt(jax.random.PRNGKey(0)))
