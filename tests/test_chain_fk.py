@@ -58,8 +58,8 @@ def test_unknown_kinematics_is_an_error():
 
 # A tree that exercises every case of the composition: two branches from a fixed base, hinge
 # anchors away from the body origin, oblique (and unnormalised: MuJoCo normalises) axes, a
-# slide, a body with two joints, a fixed body between moving ones, and a joint left out of
-# the configuration (held at its reference).
+# slide, bodies with two joints (slide then hinge, hinge then slide), a fixed body between
+# moving ones, and a joint left out of the configuration (held at its reference).
 TREE_XML = """
 <mujoco>
   <compiler angle="radian"/>
@@ -82,6 +82,7 @@ TREE_XML = """
         <inertial pos="0 0 0" mass="1" diaginertia="0.1 0.1 0.1"/>
         <body name="b2" pos="0.2 0 0">
           <joint name="j4" type="hinge" axis="-1 0.5 0.2" pos="0 0 0.05"/>
+          <joint name="j5" type="slide" axis="0 1 1"/>
           <geom type="sphere" size="0.05" pos="0 0.2 0"/>
         </body>
       </body>
@@ -96,7 +97,7 @@ def test_chain_fk_matches_mujoco_c_on_a_tree_with_anchors_slides_and_held_joints
 
     m = mujoco.MjModel.from_xml_string(TREE_XML)
     d = mujoco.MjData(m)
-    names = ("j1", "j2", "j3", "j4")
+    names = ("j1", "j2", "j3", "j4", "j5")
     adr = [int(m.joint(n).qposadr[0]) for n in names]
     geoms = list(range(m.ngeom))
     params = chain_params(m, geoms, adr, dtype=jnp.float64)
@@ -110,11 +111,11 @@ def test_chain_fk_matches_mujoco_c_on_a_tree_with_anchors_slides_and_held_joints
         return d.geom_xpos.copy()
 
     for _ in range(10):
-        q = rng.uniform(-2.0, 2.0, 4)
+        q = rng.uniform(-2.0, 2.0, 5)
         np.testing.assert_allclose(np.asarray(fk(jnp.asarray(q))), mujoco_c(q), atol=1e-12)
         # Derivatives against central differences of MuJoCo C.
         jac = np.asarray(jax.jacfwd(fk)(jnp.asarray(q)))
         h = 1e-6
         num = np.stack([(mujoco_c(q + h * e) - mujoco_c(q - h * e)) / (2 * h)
-                        for e in np.eye(4)], axis=-1)
+                        for e in np.eye(5)], axis=-1)
         np.testing.assert_allclose(jac, num, atol=1e-8)

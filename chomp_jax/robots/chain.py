@@ -2,12 +2,13 @@
 
 ``mjx.kinematics`` handles every MuJoCo feature and is the reference here; for the costs of
 a trajectory optimizer only body poses of hinge/slide trees are needed. This module reads
-the same compiled ``MjModel`` (body offsets, joint axes and anchors, geom offsets) and
-composes the transforms body by body (a static loop over the tree at trace time). The
-traced program is a short chain of 3x3 products per body instead of MuJoCo's general
-pipeline, so it compiles in a fraction of the time — which matters because a solve holds
-several kinematics calls (cost, gradient, checks); figures in ``benchmarks/README.md``
-("Design figures quoted from the code"). Values agree with MuJoCo C ``mj_kinematics`` to
+the same compiled ``MjModel`` (body offsets, joint axes and anchors, geom offsets), evaluates
+every joint's transform in one batched expression and composes the bodies down the tree (a
+static loop at trace time, two 3x3 products per body). The traced program is that short
+instead of MuJoCo's general pipeline, so it compiles in a fraction of the time — which
+matters because a solve holds several kinematics calls (cost, gradient, checks, search);
+figures in ``benchmarks/README.md`` ("Design figures quoted from the code", "Joints in one
+batched expression"). Values agree with MuJoCo C ``mj_kinematics`` to
 1e-12 (tests/test_chain_fk.py).
 """
 
@@ -84,8 +85,67 @@ def axis_angle_terms(axis: jax.Array) -> tuple[jax.Array, jax.Array]:
     return skew, axis[:, :, None] * axis[:, None, :]
 
 
+def _matmul(a: jax.Array, b: jax.Array) -> jax.Array:
+    """Batched 3 x 3 products (..., 3, 3) @ (..., 3, 3), elementwise.
+
+    Broadcast products and sums instead of ``dot_general``: XLA:CPU's compiler rejected the
+    batched dots of these tiny matrices under nested ``jax.vmap`` (an HLO verifier error on
+    the dot's shape), and for 3 x 3 factors the elementwise form is as fast.
+    """
+    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+
+
+def _matvec(a: jax.Array, v: jax.Array) -> jax.Array:
+    """Batched (..., 3, 3) @ (..., 3), elementwise (see ``_matmul``)."""
+    return jnp.sum(a * v[..., None, :], axis=-1)
+
+
+def _joint_terms(params: ChainKinematics, joints: list, dtype) -> tuple:
+    """The configuration-independent parts of one joint per body, on its body's offset.
+
+    For the offset (O_R, O_p) of a body and its joint j with unit axis a and anchor c, the
+    body's local transform at joint displacement θ is
+
+      rotation  O_R R(θ) = Σ_i k_i(θ) P_i,                 P = (O_R, O_R [a]×, O_R a aᵀ),
+      position  O_p + O_R (c − R(θ) c) + θ s = v + Σ_i k_i(θ) w_i + θ s,
+
+    with k = (cos θ, sin θ, 1 − cos θ), v = O_p + O_R c and w_i = −P_i c for a hinge
+    (Rodrigues' formula about the axis through the anchor), and k = (1, 0, 0), v = O_p,
+    w = 0, s = O_R a for a slide (s = 0 for a hinge). Only the scalars k and θ depend on the
+    configuration, so a configuration's local transforms are a few elementwise products.
+
+    Args:
+      params: ``ChainKinematics``.
+      joints: per moving body, its (joint id, is_hinge, index in q) entry.
+      dtype: float dtype.
+
+    Returns:
+      ``(P, w, v, s)``: (3, M, 3, 3), (3, M, 3), (M, 3), (M, 3).
+    """
+    jid = np.asarray([j for j, _, _ in joints], dtype=np.int32)
+    hinge = np.asarray([h for _, h, _ in joints], dtype=bool)
+    axes = params.jnt_axis.astype(dtype)[jid]
+    anchors = params.jnt_anchor.astype(dtype)[jid]
+    skew, outer = axis_angle_terms(axes)
+    o_rot = params.body_rot.astype(dtype)
+    o_pos = params.body_pos.astype(dtype)
+    prods = jnp.stack([o_rot, _matmul(o_rot, skew), _matmul(o_rot, outer)])  # (3, M, 3, 3)
+    h = jnp.asarray(hinge)
+    w = jnp.where(h[None, :, None], -_matvec(prods, anchors[None]), 0.0)
+    v = o_pos + jnp.where(h[:, None], _matvec(o_rot, anchors), 0.0)
+    s = jnp.where(h[:, None], 0.0, _matvec(o_rot, axes))
+    return prods, w, v, s
+
+
 def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
     """Sphere centres of one configuration.
+
+    Each moving body's local transform (its offset, then its joints) is evaluated for all
+    bodies at once: for the first joint of every body as an elementwise combination of
+    configuration-independent terms (``_joint_terms``), further joints of a body (rare:
+    a URDF gives one per link) by batched products. The tree is then composed body by
+    body with two 3 x 3 products each. Assembling Rodrigues' matrix per joint and body made
+    a program several times longer, and a solve holds one per collision call site.
 
     Args:
       params: ``ChainKinematics``.
@@ -95,31 +155,46 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
       (S, 3) world positions of the collision spheres.
     """
     dtype = q.dtype
-    joints = [jt for body in params.body_joints for jt in body]
-    jid = np.asarray([j for j, _, _ in joints], dtype=np.int32)
-    qid = np.asarray([qi for _, _, qi in joints], dtype=np.int32)
-    value = q[qid] - params.jnt_ref.astype(dtype)[jid]  # (J,) joint displacements
-    cos, sin = jnp.cos(value), jnp.sin(value)
-    axes = params.jnt_axis.astype(dtype)[jid]
-    anchors = params.jnt_anchor.astype(dtype)[jid]
-    skew, outer = axis_angle_terms(axes)
+    num_bodies = len(params.parent)
     eye = jnp.eye(3, dtype=dtype)
+    if num_bodies:
+        firsts = [b[0] for b in params.body_joints]
+        jid = np.asarray([j for j, _, _ in firsts], dtype=np.int32)
+        qid = np.asarray([qi for _, _, qi in firsts], dtype=np.int32)
+        hinge = jnp.asarray(np.asarray([h for _, h, _ in firsts], dtype=bool))
+        theta = q[qid] - params.jnt_ref.astype(dtype)[jid]  # (M,) joint displacements
+        cos, sin = jnp.cos(theta), jnp.sin(theta)
+        k = jnp.stack([jnp.where(hinge, cos, 1.0), jnp.where(hinge, sin, 0.0),
+                       jnp.where(hinge, 1.0 - cos, 0.0)])  # (3, M)
+        prods, w, v, s = _joint_terms(params, firsts, dtype)
+        local_rot = jnp.sum(k[:, :, None, None] * prods, axis=0)
+        local_pos = v + jnp.sum(k[:, :, None] * w, axis=0) + theta[:, None] * s
+        for b, more in enumerate(params.body_joints):
+            for j, is_hinge, qi in more[1:]:
+                value = q[qi] - params.jnt_ref.astype(dtype)[j]
+                axis = params.jnt_axis.astype(dtype)[j]
+                if is_hinge:
+                    anchor = params.jnt_anchor.astype(dtype)[j]
+                    skew, outer = axis_angle_terms(axis[None])
+                    r = jnp.cos(value) * eye + jnp.sin(value) * skew[0] \
+                        + (1.0 - jnp.cos(value)) * outer[0]
+                    t = anchor - r @ anchor
+                else:
+                    r, t = eye, axis * value
+                local_pos = local_pos.at[b].add(local_rot[b] @ t)
+                local_rot = local_rot.at[b].set(local_rot[b] @ r)
+    # Frames (0 the world, b + 1 moving body b), composed down the tree: two 3 x 3 products
+    # per body, the joints already folded into its local transform.
+    # One split per array (its transpose is one concatenate; slicing body by body would
+    # transpose to one full-size pad per body).
+    rot = [eye]
     pos = [jnp.zeros(3, dtype)]
-    rot = [jnp.eye(3, dtype=dtype)]
-    k = 0
+    if num_bodies:
+        rot_b = [r.reshape(3, 3) for r in jnp.split(local_rot, num_bodies)]
+        pos_b = [x.reshape(3) for x in jnp.split(local_pos, num_bodies)]
     for b, p in enumerate(params.parent):
-        x = pos[p] + rot[p] @ params.body_pos[b].astype(dtype)
-        r = rot[p] @ params.body_rot[b].astype(dtype)
-        for _, is_hinge, _ in params.body_joints[b]:
-            if is_hinge:
-                anchor = x + r @ anchors[k]
-                r = r @ (cos[k] * eye + sin[k] * skew[k] + (1.0 - cos[k]) * outer[k])
-                x = anchor - r @ anchors[k]
-            else:
-                x = x + r @ axes[k] * value[k]
-            k += 1
-        pos.append(x)
-        rot.append(r)
+        pos.append(pos[p] + rot[p] @ pos_b[b])
+        rot.append(rot[p] @ rot_b[b])
     # The spheres in one matrix product: x_s = R_f g_s + p_f is linear in the frames'
     # entries, so (S, 3) = [R_f (row-major), p_f]_f (12 F) @ placement (12 F, 3 S). Under
     # ``jax.vmap`` the configurations become the rows of one GEMM whose output is contiguous
@@ -130,7 +205,7 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
     frames = jnp.concatenate([jnp.concatenate([r.reshape(9), x])
                               for r, x in zip(rot, pos, strict=True)])
     return (frames @ sphere_placement(params.geom_pos.astype(dtype), params.geom_body,
-                                      len(pos))).reshape(-1, 3)
+                                      num_bodies + 1)).reshape(-1, 3)
 
 
 def sphere_placement(geom_pos: jax.Array, geom_body: tuple, num_frames: int) -> jax.Array:
