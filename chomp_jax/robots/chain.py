@@ -184,8 +184,8 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
                 local_pos = local_pos.at[b].add(local_rot[b] @ t)
                 local_rot = local_rot.at[b].set(local_rot[b] @ r)
     # Frames (0 the world, b + 1 moving body b), composed down the tree: two 3 x 3 products
-    # per body, the joints already folded into its local transform.
-    # One split per array (its transpose is one concatenate; slicing body by body would
+    # per body, its joints already in its local transform. The local transforms are split
+    # once (the transpose of one split is one concatenate; slicing them body by body would
     # transpose to one full-size pad per body).
     rot = [eye]
     pos = [jnp.zeros(3, dtype)]
