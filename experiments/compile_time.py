@@ -114,14 +114,16 @@ print(json.dumps({"compile_s": compile_s, "times": times, "ok": ok}))
 """
 
 
-def run_worker(code: str, args: list[str], flags: str = "") -> dict:
-    """Run a worker in a fresh interpreter (cache off, ``XLA_FLAGS`` += ``flags``); its JSON."""
+def run_worker(code: str, args: list[str], xla_flags: str = "") -> dict:
+    """Run a worker in a fresh interpreter (cache off, ``XLA_FLAGS`` += ``xla_flags``); its
+    JSON."""
     env = dict(os.environ, CHOMP_JAX_CACHE_DIR="")
-    env["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), flags]).strip()
+    env["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), xla_flags]).strip()
     out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True,
                          text=True, check=False)
     if out.returncode != 0:
-        raise SystemExit(f"worker failed ({' '.join(args)}, {flags!r}):\n{out.stderr[-2000:]}")
+        raise SystemExit(f"worker failed ({' '.join(args)}, {xla_flags!r}):\n"
+                         f"{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -130,7 +132,8 @@ def solve_table(robots: list[str], seeding: str, num_seeds: int, limit: int,
     """Print the interleaved solve-time table of ``--solve``."""
     print(f"seeding={seeding!r}, {num_seeds} seeds, the first {limit} problems of every "
           "scene, interleaved\n")
-    print("| robot | setting | compile (s) | solved | median solve (s) | p95 (s) | total (s) |")
+    print("| robot | setting | lower + compile (s) | solved | median solve (s) | p95 (s) "
+          "| total (s) |")
     print("|---|---|---|---|---|---|---|")
     opts = json.dumps({k: SETTINGS[k] for k in settings})
     for robot in robots:

@@ -29,8 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax import runtime
+from chomp_jax._pytree import replace
 from chomp_jax.data import mbm_root
-from chomp_jax.numerics import safe_norm
+from chomp_jax.geometry.pair_cost import _dense_distances
 from chomp_jax.robots.mujoco_robot import load_robot
 
 
@@ -46,23 +47,24 @@ def per_config_us(fn, x, repeats: int) -> float:
 
 
 def self_min_layouts(robot) -> dict:
-    """The checks' per-configuration self minimum in three layouts (same values)."""
+    """The checks' per-configuration self minimum in three layouts (same values).
+
+    The gather is ``Robot.self_distances`` of the same robot without blocks (its fallback
+    layout); the dense one the Gram-matrix distances of ``geometry.pair_cost``.
+    """
     i, j = np.asarray(robot.self_pairs).T
-    r = robot.radii
     mask = np.zeros((robot.num_spheres,) * 2, bool)
     mask[i, j] = True
+    unblocked = replace(robot, self_blocks=())
 
     def blocks(c):
         return jnp.min(robot.self_distances(c), axis=-1)
 
     def gather(c):
-        d = safe_norm(c[..., i, :] - c[..., j, :], axis=-1) - r[i] - r[j]
-        return jnp.min(d, axis=-1)
+        return jnp.min(unblocked.self_distances(c), axis=-1)
 
     def dense(c):
-        sq = jnp.sum(c * c, axis=-1)
-        d2 = sq[..., :, None] + sq[..., None, :] - 2.0 * jnp.einsum("...si,...ti->...st", c, c)
-        d = jnp.sqrt(jnp.maximum(d2, 1e-12)) - r[:, None] - r[None, :]
+        d = jax.vmap(lambda x: _dense_distances(x, robot.radii)[1])(c)
         return jnp.min(jnp.where(mask, d, jnp.inf), axis=(-1, -2))
 
     return {"blocks": blocks, "gather": gather, "dense (Gram)": dense}

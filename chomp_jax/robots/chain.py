@@ -86,11 +86,10 @@ def axis_angle_terms(axis: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 
 def _matmul(a: jax.Array, b: jax.Array) -> jax.Array:
-    """Batched 3 x 3 products (..., 3, 3) @ (..., 3, 3), elementwise.
+    """Batched 3 x 3 products (..., 3, 3) @ (..., 3, 3), as broadcast products and sums.
 
-    Broadcast products and sums instead of ``dot_general``: XLA:CPU's compiler rejected the
-    batched dots of these tiny matrices under nested ``jax.vmap`` (an HLO verifier error on
-    the dot's shape), and for 3 x 3 factors the elementwise form is as fast.
+    Not ``dot_general``: batched dots of these tiny matrices under nested ``jax.vmap`` (a
+    vmap over robots, say) failed XLA:CPU's HLO verifier on the dot's shape.
     """
     return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
 
@@ -100,7 +99,7 @@ def _matvec(a: jax.Array, v: jax.Array) -> jax.Array:
     return jnp.sum(a * v[..., None, :], axis=-1)
 
 
-def _joint_terms(params: ChainKinematics, joints: list, dtype) -> tuple:
+def _joint_terms(params: ChainKinematics, jid: np.ndarray, hinge: np.ndarray, dtype) -> tuple:
     """The configuration-independent parts of one joint per body, on its body's offset.
 
     For the offset (O_R, O_p) of a body and its joint j with unit axis a and anchor c, the
@@ -116,24 +115,22 @@ def _joint_terms(params: ChainKinematics, joints: list, dtype) -> tuple:
 
     Args:
       params: ``ChainKinematics``.
-      joints: per moving body, its (joint id, is_hinge, index in q) entry.
+      jid: (M,) the joint of each moving body.
+      hinge: (M,) bool, whether that joint is a hinge (else a slide).
       dtype: float dtype.
 
     Returns:
       ``(P, w, v, s)``: (3, M, 3, 3), (3, M, 3), (M, 3), (M, 3).
     """
-    jid = np.asarray([j for j, _, _ in joints], dtype=np.int32)
-    hinge = np.asarray([h for _, h, _ in joints], dtype=bool)
     axes = params.jnt_axis.astype(dtype)[jid]
     anchors = params.jnt_anchor.astype(dtype)[jid]
     skew, outer = axis_angle_terms(axes)
     o_rot = params.body_rot.astype(dtype)
     o_pos = params.body_pos.astype(dtype)
     prods = jnp.stack([o_rot, _matmul(o_rot, skew), _matmul(o_rot, outer)])  # (3, M, 3, 3)
-    h = jnp.asarray(hinge)
-    w = jnp.where(h[None, :, None], -_matvec(prods, anchors[None]), 0.0)
-    v = o_pos + jnp.where(h[:, None], _matvec(o_rot, anchors), 0.0)
-    s = jnp.where(h[:, None], 0.0, _matvec(o_rot, axes))
+    w = jnp.where(hinge[None, :, None], -_matvec(prods, anchors[None]), 0.0)
+    v = o_pos + jnp.where(hinge[:, None], _matvec(o_rot, anchors), 0.0)
+    s = jnp.where(hinge[:, None], 0.0, _matvec(o_rot, axes))
     return prods, w, v, s
 
 
@@ -161,12 +158,12 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
         firsts = [b[0] for b in params.body_joints]
         jid = np.asarray([j for j, _, _ in firsts], dtype=np.int32)
         qid = np.asarray([qi for _, _, qi in firsts], dtype=np.int32)
-        hinge = jnp.asarray(np.asarray([h for _, h, _ in firsts], dtype=bool))
+        hinge = np.asarray([h for _, h, _ in firsts], dtype=bool)
         theta = q[qid] - params.jnt_ref.astype(dtype)[jid]  # (M,) joint displacements
         cos, sin = jnp.cos(theta), jnp.sin(theta)
         k = jnp.stack([jnp.where(hinge, cos, 1.0), jnp.where(hinge, sin, 0.0),
                        jnp.where(hinge, 1.0 - cos, 0.0)])  # (3, M)
-        prods, w, v, s = _joint_terms(params, firsts, dtype)
+        prods, w, v, s = _joint_terms(params, jid, hinge, dtype)
         local_rot = jnp.sum(k[:, :, None, None] * prods, axis=0)
         local_pos = v + jnp.sum(k[:, :, None] * w, axis=0) + theta[:, None] * s
         for b, more in enumerate(params.body_joints):
