@@ -22,6 +22,7 @@ same machine (the before / after pairs in ``benchmarks/README.md``).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import jax
@@ -29,9 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax import runtime
-from chomp_jax._pytree import replace
 from chomp_jax.data import mbm_root
-from chomp_jax.geometry.pair_cost import _dense_distances
 from chomp_jax.robots.mujoco_robot import load_robot
 
 
@@ -46,6 +45,13 @@ def per_config_us(fn, x, repeats: int) -> float:
     return float(np.median(ts)) * 1e6 / x.shape[0]
 
 
+def gram_distances(x: jax.Array, r: jax.Array) -> jax.Array:
+    """(S, S) sphere distances from the Gram matrix (``geometry.pair_cost``'s dense layout)."""
+    sq = jnp.sum(x * x, axis=-1)
+    d2 = sq[:, None] + sq[None, :] - 2.0 * (x @ x.T)
+    return jnp.sqrt(jnp.maximum(d2, 1e-12)) - r[:, None] - r[None, :]
+
+
 def self_min_layouts(robot) -> dict:
     """The checks' per-configuration self minimum in three layouts (same values).
 
@@ -55,7 +61,7 @@ def self_min_layouts(robot) -> dict:
     i, j = np.asarray(robot.self_pairs).T
     mask = np.zeros((robot.num_spheres,) * 2, bool)
     mask[i, j] = True
-    unblocked = replace(robot, self_blocks=())
+    unblocked = dataclasses.replace(robot, self_blocks=())
 
     def blocks(c):
         return jnp.min(robot.self_distances(c), axis=-1)
@@ -64,7 +70,7 @@ def self_min_layouts(robot) -> dict:
         return jnp.min(unblocked.self_distances(c), axis=-1)
 
     def dense(c):
-        d = jax.vmap(lambda x: _dense_distances(x, robot.radii)[1])(c)
+        d = jax.vmap(lambda x: gram_distances(x, robot.radii))(c)
         return jnp.min(jnp.where(mask, d, jnp.inf), axis=(-1, -2))
 
     return {"blocks": blocks, "gather": gather, "dense (Gram)": dense}
