@@ -14,7 +14,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 import chomp_jax as cj
-from chomp_jax.problems.builtin import seed_point2d
+from chomp_jax.problems.builtin import seed_point2d, spheres_world
 from chomp_jax.solver.solve import plan_context
 from chomp_jax.solver.validate import validate_options
 
@@ -138,3 +138,24 @@ def test_polish_blocks_config_key(tmp_path):
         path.write_text("problems: {kind: seed_point2d}\n" + bad)
         with pytest.raises(ConfigError, match="polish_blocks"):
             load_config(str(path))
+
+
+def test_a_failed_solve_reports_what_it_returns():
+    # Too few iterations to leave the disc: the result is the last checked candidate, and its
+    # cost and distance describe that trajectory (the polishing objective, recomputed, and the
+    # smallest clearance of its waypoints in NumPy: a candidate in collision at a waypoint is
+    # reported at its waypoints).
+    # A disc of radius 0.9 between endpoints 1 apart from its centre.
+    problem = dataclasses.replace(seed_point2d(), world=spheres_world([[0.0, 0.0, 0.0]], [0.9]))
+    planner, key = cj.Chomp(obstacle_weight=1.0, num_iterations=10), jax.random.PRNGKey(0)
+    got = SOLVE_POLISHED(problem, planner, key)
+    assert not bool(got.success)
+    assert cj.status_name(got.status) == "max_iterations"
+    polish = dataclasses.replace(planner,
+                                 clearance=planner.clearance * planner.polish_clearance_scale)
+    ctx = plan_context(problem, polish, OPTIONS["num_waypoints"])
+    np.testing.assert_allclose(float(got.cost),
+                               float(polish.objective(ctx, got.trajectory[1:-1])), rtol=1e-9)
+    at_waypoints = np.linalg.norm(np.asarray(got.trajectory, np.float64), axis=1) - 0.9
+    assert at_waypoints.min() < 0.0
+    np.testing.assert_allclose(float(got.min_distance), at_waypoints.min(), atol=1e-6)

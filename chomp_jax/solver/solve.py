@@ -207,6 +207,10 @@ class LoopState(NamedTuple):
       nonfinite: (S,) seeds that produced a non-finite cost or iterate.
       check: ``Check`` of the last fine-checked candidate.
       candidate: () int32 index of that candidate seed.
+      candidate_trajectory: (T, dof) its trajectory as checked (a seed may restart after
+        its check; the result describes what was checked).
+      candidate_cost: () its objective, as ``finish`` reports it (``polish_blocks`` > 0: the
+        polishing objective of the check's block; else unused).
       ranks: (S,) every seed's ranking at that check (its coarse clearance at the waypoints,
         with constraint terms the smaller of it and their g; −inf where non-finite), which
         picked the candidate and picks the seeds a global restart keeps.
@@ -219,6 +223,8 @@ class LoopState(NamedTuple):
         the path's own waypoints, then each valid candidate (returned if the last check
         fails).
       fallback_check: ``Check`` of ``fallback`` (fails where there is none).
+      fallback_cost: () the polishing objective of ``fallback`` (``polish_blocks`` > 0; else
+        unused), evaluated with the seeds' in every block.
       restart_block: () block at which the seeds restarted along the global path.
       fallback_seed: () seed index of ``fallback`` (−1: the global path's waypoints).
       attempts: () global-stage runs so far.
@@ -239,6 +245,8 @@ class LoopState(NamedTuple):
     nonfinite: jax.Array
     check: Check
     candidate: jax.Array
+    candidate_trajectory: jax.Array
+    candidate_cost: jax.Array
     ranks: jax.Array
     iterations: jax.Array
     history: jax.Array
@@ -247,6 +255,7 @@ class LoopState(NamedTuple):
     global_seeded: jax.Array
     fallback: jax.Array
     fallback_check: Check
+    fallback_cost: jax.Array
     restart_block: jax.Array
     fallback_seed: jax.Array
     attempts: jax.Array
@@ -389,7 +398,9 @@ def solve(
         fine-checks the seed of lowest objective among those free at their waypoints, and
         the valid trajectory of lowest objective seen (the first valid one included) is
         returned: never an invalid one, never one of higher objective than the first
-        valid. No seed restarts and the global stage does not run while polishing. The
+        valid. No seed restarts and the global stage does not run while polishing, nor in
+        the budget's last block (the block after a restart evaluates the objective of the
+        new global path, which may be returned). The
         objective of the polishing blocks, and of this comparison, is the planner's with
         its ``clearance`` scaled by the planner's ``polish_clearance_scale`` (CHOMP,
         STOMP); ``Result.cost`` and ``first_valid_cost`` are then values of it.
@@ -549,10 +560,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         return jnp.concatenate([start_b, q, goal_b], axis=1)
 
     def objectives(trajs):
-        # The planner's objective of each seed's trajectory (T, dof) (the polishing
-        # criterion); a non-finite one ranks last.
-        costs = jax.vmap(lambda t: polish_planner.objective(polish_ctx, t[1:-1]))(trajs)
-        return jnp.where(jnp.isfinite(costs), costs, jnp.inf)
+        # The polishing objective of each trajectory (T, dof) (the polishing criterion).
+        return jax.vmap(lambda t: polish_planner.objective(polish_ctx, t[1:-1]))(trajs)
 
     def keep_local(s: LoopState, fresh: LoopState, num_keep: int) -> LoopState:
         # ``fresh`` (every seed along the global path) with the ``num_keep`` seeds of ``s``
@@ -644,9 +653,15 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         trajs = full(s.states.q)
         if polish_blocks:
             polishing = s.first_block >= 0
-            costs = objectives(trajs)
+            # The polishing objective of every seed and of the kept fallback in one call:
+            # ``finish`` reports one of these, so the program holds one value-only objective.
+            rows = trajs if seeding == "local" else jnp.concatenate([trajs, s.fallback[None]])
+            raw = objectives(rows)
+            costs = jnp.where(jnp.isfinite(raw), raw, jnp.inf)[:num_seeds]
             check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite, polishing, costs)
-            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks)
+            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks,
+                           candidate_trajectory=trajs[cand], candidate_cost=raw[cand],
+                           fallback_cost=raw[-1] if seeding != "local" else s.fallback_cost)
             # The first valid candidate starts the polishing; later valid candidates of
             # lower objective replace the best one.
             first = check.valid & ~polishing
@@ -662,7 +677,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                 first_block=jnp.where(first, s.block, s.first_block))
         else:
             check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite)
-            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks)
+            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks,
+                           candidate_trajectory=trajs[cand])
         if seeding != "local":
             # Along a global path, a valid candidate is kept while the optimizer goes on
             # smoothing (the path's corners are still in it) for GLOBAL_POLISH_ITERATIONS.
@@ -671,6 +687,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                 fallback=jnp.where(keep, trajs[cand], s.fallback),
                 fallback_check=jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b),
                                                       check, s.fallback_check),
+                fallback_cost=jnp.where(keep, s.candidate_cost, s.fallback_cost),
                 fallback_seed=jnp.where(keep, cand, s.fallback_seed))
         if seeding == "auto":
             # No seed free even at its waypoints after AUTO_FIRST_ITERATIONS, or none valid
@@ -682,7 +699,9 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                 | ((since > 0) & (since % sched.late == 0))) & (
                     s.attempts < GLOBAL_ATTEMPTS)
             if polish_blocks:
-                need = need & (s.first_block < 0)
+                # Not in the last block: the next block's objectives evaluate the new
+                # fallback (the global path's waypoints), which ``finish`` may return.
+                need = need & (s.first_block < 0) & (s.block < num_blocks)
             return s, need
         return s, jnp.zeros((), bool)
 
@@ -734,11 +753,14 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         return LoopState(
             block=jnp.asarray(0), states=init(first), done=jnp.zeros(num_seeds, bool),
             nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype, len(terms)),
-            candidate=jnp.zeros((), jnp.int32), ranks=jnp.full(num_seeds, -jnp.inf, dtype),
+            candidate=jnp.zeros((), jnp.int32), candidate_trajectory=seeds[0],
+            candidate_cost=jnp.asarray(jnp.nan, dtype),
+            ranks=jnp.full(num_seeds, -jnp.inf, dtype),
             iterations=jnp.zeros(num_seeds, jnp.int32),
             history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
             stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
-            fallback_check=fallback_check0, restart_block=jnp.asarray(0),
+            fallback_check=fallback_check0, fallback_cost=jnp.asarray(jnp.nan, dtype),
+            restart_block=jnp.asarray(0),
             fallback_seed=jnp.asarray(-1, jnp.int32), attempts=global_attempts0,
             best=seeds[0], best_check=Check.failed(dtype, len(terms)),
             best_cost=jnp.asarray(jnp.inf, dtype), best_seed=jnp.asarray(-1, jnp.int32),
@@ -748,8 +770,12 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     def finish(s: LoopState) -> Result:
         # The last check failed, but a trajectory since the global restart passed (and its
         # objective, which may hold a user's cost_fn, is finite): return that one.
-        both = jnp.stack([full(s.states.q)[s.candidate], s.fallback])
-        costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(both)
+        both = jnp.stack([s.candidate_trajectory, s.fallback])
+        if polish_blocks:
+            # Evaluated in the loop (``begin_block``): the polishing objective.
+            costs = jnp.stack([s.candidate_cost, s.fallback_cost])
+        else:
+            costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(both)
         use_fallback = ~s.check.valid & s.fallback_check.valid & jnp.isfinite(costs[1])
         index = jnp.where(use_fallback, s.fallback_seed, s.candidate).astype(jnp.int32)
         best = jnp.maximum(index, 0)
