@@ -206,11 +206,16 @@ class LoopState(NamedTuple):
       done: (S,) seeds that stopped (converged, non-finite); frozen until restarted.
       nonfinite: (S,) seeds that produced a non-finite cost or iterate.
       check: ``Check`` of the last fine-checked candidate.
-      candidate: () int32 index of that candidate seed.
-      candidate_trajectory: (T, dof) its trajectory as checked (a seed may restart after
-        its check; the result describes what was checked).
+      candidate: () int32 index of the seed of best ranking at that check (the candidate;
+        the guide of a global search).
+      candidate_trajectory: (T, dof) the trajectory that check validated, as checked (a seed
+        may restart after its check; the result describes what was checked): the
+        candidate's, or, in the block after a restart along a global path, that path's own
+        waypoints (``pending``).
       candidate_cost: () its objective, as ``finish`` reports it (``polish_blocks`` > 0: the
         polishing objective of the check's block; else unused).
+      checked_seed: () int32 seed index of ``candidate_trajectory`` (−1: the global path's
+        waypoints).
       ranks: (S,) every seed's ranking at that check (its coarse clearance at the waypoints,
         with constraint terms the smaller of it and their g; −inf where non-finite), which
         picked the candidate and picks the seeds a global restart keeps.
@@ -225,6 +230,9 @@ class LoopState(NamedTuple):
       fallback_check: ``Check`` of ``fallback`` (fails where there is none).
       fallback_cost: () the polishing objective of ``fallback`` (``polish_blocks`` > 0; else
         unused), evaluated with the seeds' in every block.
+      pending: () the fallback is a global path's waypoints not checked yet: the next
+        block's fine check validates them instead of the candidate (one fine-check call
+        site in the program).
       restart_block: () block at which the seeds restarted along the global path.
       fallback_seed: () seed index of ``fallback`` (−1: the global path's waypoints).
       attempts: () global-stage runs so far.
@@ -247,6 +255,7 @@ class LoopState(NamedTuple):
     candidate: jax.Array
     candidate_trajectory: jax.Array
     candidate_cost: jax.Array
+    checked_seed: jax.Array
     ranks: jax.Array
     iterations: jax.Array
     history: jax.Array
@@ -256,6 +265,7 @@ class LoopState(NamedTuple):
     fallback: jax.Array
     fallback_check: Check
     fallback_cost: jax.Array
+    pending: jax.Array
     restart_block: jax.Array
     fallback_seed: jax.Array
     attempts: jax.Array
@@ -529,10 +539,11 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
     def global_seeds(attempt: jax.Array, budget: Any = MAX_ITERATIONS,
                      margin: Any = GLOBAL_MARGIN, guide: jax.Array | None = None,
                      use_guide: Any = True
-                     ) -> tuple[jax.Array, jax.Array, jax.Array, Check]:
+                     ) -> tuple[jax.Array, jax.Array, jax.Array]:
         # Seeds along a global path; the path's own waypoints (corners kept, so free when
-        # the path is) are checked and kept as the fallback result. ``guide``: a trajectory
-        # whose free ends the search's trees start from (``rrt_connect(guide=...)``).
+        # the path is) are kept as the fallback result, checked by the next block's fine
+        # check (``LoopState.pending``). ``guide``: a trajectory whose free ends the
+        # search's trees start from (``rrt_connect(guide=...)``).
         k_rrt, k_along = jax.random.split(jax.random.fold_in(k_global, attempt))
         found: GlobalPath = rrt_connect(problem, k_rrt,
                                         GLOBAL_RESOLUTION_FACTOR * check_resolution,
@@ -544,9 +555,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         traj = traj.at[1:-1].set(jnp.clip(traj[1:-1], problem.robot.lower, problem.robot.upper))
         along = seeds_along(traj, problem, metric, k_along, num_seeds,
                             GLOBAL_SEED_SCALE * planner.seed_noise)
-        check = fine_check(problem, traj, check_resolution, check_points, max_check_chunks,
-                           curve, terms)
-        return found.found, along, traj, check._replace(valid=check.valid & found.found)
+        return found.found, along, traj
 
     num_blocks = max(1, math.ceil(planner.num_iterations / check_every))
     sched = schedule_blocks(check_every)
@@ -575,7 +584,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             states=_where_seeds(keep, s.states, along), done=keep & s.done,
             nonfinite=keep & s.nonfinite, stall=jnp.where(keep, s.stall, 0))
 
-    def candidate_check(trajs, nonfinite, polishing=None, costs=None):
+    def candidate_check(trajs, nonfinite, polishing=None, costs=None, pending=None,
+                        fallback=None):
         # Fine-check only the seed with the best clearance at its waypoints: one seed's
         # check per block instead of every seed's. The loop stops right after a check, so
         # the last check describes the returned trajectory and no final check is needed.
@@ -583,8 +593,12 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         # constraints' g at the waypoints (both ≥ 0 for a seed that can pass); the global
         # stage's trigger looks at the clearance alone (its search ignores the terms).
         # While polishing, the candidate is the seed of lowest objective among those that
-        # can pass (rank ≥ 0), the best-ranked seed where none can.
-        at_waypoints = jax.vmap(lambda t: waypoint_clearance(problem, t))(trajs)  # (S, T)
+        # can pass (rank ≥ 0), the best-ranked seed where none can. With ``pending`` the
+        # check validates ``fallback`` (a global path's waypoints) instead; the ranking is
+        # the seeds' all the same.
+        rows = trajs if pending is None else jnp.concatenate([trajs, fallback[None]])
+        at_rows = jax.vmap(lambda t: waypoint_clearance(problem, t))(rows)
+        at_waypoints = at_rows[:num_seeds]  # (S, T)
         coarse = jnp.where(nonfinite, -jnp.inf, jnp.min(at_waypoints, axis=1))
         rank = coarse
         if any(t.is_constraint for t in terms):
@@ -597,9 +611,14 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
             cand = jnp.where(polishing & jnp.any(free), cheapest, cand)
         # A candidate in collision at a waypoint cannot pass: its check runs no chunk
         # (``fine_check(waypoint_clearance=...)``), and reports its waypoints.
-        check = fine_check(problem, trajs[cand], check_resolution, check_points,
-                           max_check_chunks, curve, terms, at_waypoints[cand])
-        return (check._replace(valid=check.valid & ~nonfinite[cand]), cand.astype(jnp.int32),
+        checked, at_checked, ok = trajs[cand], at_waypoints[cand], ~nonfinite[cand]
+        if pending is not None:
+            checked = jnp.where(pending, fallback, checked)
+            at_checked = jnp.where(pending, at_rows[-1], at_checked)
+            ok = ok | pending
+        check = fine_check(problem, checked, check_resolution, check_points,
+                           max_check_chunks, curve, terms, at_checked)
+        return (check._replace(valid=check.valid & ok), cand.astype(jnp.int32),
                 coarse[cand], rank)
 
     def restart_globally(s: LoopState) -> LoopState:
@@ -609,7 +628,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         # The search starts from the free ends of the candidate (the seed of best clearance
         # at its waypoints): the optimizer often clears all but one stretch of the path
         # (the approach to a goal in a narrow space), which the search then bridges.
-        found, along, traj, check = global_seeds(s.block, budget,
+        found, along, traj = global_seeds(s.block, budget,
                                                  jnp.where(last, 0.0, GLOBAL_MARGIN),
                                                  full(s.states.q)[s.candidate]
                                                  if GLOBAL_GUIDED else None,
@@ -618,7 +637,8 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         fresh = s._replace(
             states=init(along), done=jnp.zeros(num_seeds, bool),
             nonfinite=jnp.zeros(num_seeds, bool), stall=jnp.zeros(num_seeds, jnp.int32),
-            global_seeded=jnp.asarray(True), fallback=traj, fallback_check=check,
+            global_seeded=jnp.asarray(True), fallback=traj,
+            fallback_check=Check.failed(dtype, len(terms)), pending=jnp.asarray(True),
             restart_block=s.block, fallback_seed=jnp.asarray(-1, jnp.int32))
         # Read at trace time, so a patched module constant is what the compile keeps.
         num_keep = min(int(GLOBAL_KEEP_LOCAL), num_seeds - 1)
@@ -651,21 +671,43 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         # whether the global stage runs (``need``, a () bool).
         s, _ = jax.lax.scan(one_iteration, s, s.block * check_every + jnp.arange(check_every))
         trajs = full(s.states.q)
+        # In the block after a restart along a global path (``pending``) the fine check
+        # validates that path's own waypoints (the fallback) instead of the candidate: one
+        # fine-check call site serves both.
+        local = seeding == "local"
+        pend = None if local else s.pending
+        fallback = None if local else s.fallback
         if polish_blocks:
             polishing = s.first_block >= 0
             # The polishing objective of every seed and of the kept fallback in one call:
             # ``finish`` reports one of these, so the program holds one value-only objective.
-            rows = trajs if seeding == "local" else jnp.concatenate([trajs, s.fallback[None]])
-            raw = objectives(rows)
+            raw = objectives(trajs if local else jnp.concatenate([trajs, s.fallback[None]]))
             costs = jnp.where(jnp.isfinite(raw), raw, jnp.inf)[:num_seeds]
-            check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite, polishing, costs)
-            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks,
-                           candidate_trajectory=trajs[cand], candidate_cost=raw[cand],
-                           fallback_cost=raw[-1] if seeding != "local" else s.fallback_cost)
+            check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite, polishing, costs,
+                                                         pend, fallback)
+            cand_cost = raw[cand]
+        else:
+            check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite, pending=pend,
+                                                         fallback=fallback)
+            cand_cost = s.candidate_cost
+        checked, checked_cost, checked_seed = trajs[cand], cand_cost, cand
+        cand_valid = check.valid  # a candidate's check passed (not a pending path's)
+        if not local:
+            checked = jnp.where(pend, s.fallback, checked)
+            checked_seed = jnp.where(pend, -1, checked_seed)
+            if polish_blocks:
+                checked_cost = jnp.where(pend, raw[-1], checked_cost)
+            cand_valid = check.valid & ~pend
+        s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks,
+                       candidate_trajectory=checked, candidate_cost=checked_cost,
+                       checked_seed=jnp.asarray(checked_seed, jnp.int32))
+        if polish_blocks:
+            if not local:
+                s = s._replace(fallback_cost=raw[-1])
             # The first valid candidate starts the polishing; later valid candidates of
             # lower objective replace the best one.
-            first = check.valid & ~polishing
-            better = check.valid & (first | (costs[cand] < s.best_cost))
+            first = cand_valid & ~polishing
+            better = cand_valid & (first | (costs[cand] < s.best_cost))
             s = s._replace(
                 best=jnp.where(better, trajs[cand], s.best),
                 best_check=jax.tree_util.tree_map(lambda a, b: jnp.where(better, a, b),
@@ -675,20 +717,18 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                 first_valid=jnp.where(first, trajs[cand], s.first_valid),
                 first_cost=jnp.where(first, costs[cand], s.first_cost),
                 first_block=jnp.where(first, s.block, s.first_block))
-        else:
-            check, cand, coarse, ranks = candidate_check(trajs, s.nonfinite)
-            s = s._replace(block=s.block + 1, check=check, candidate=cand, ranks=ranks,
-                           candidate_trajectory=trajs[cand])
-        if seeding != "local":
+        if not local:
             # Along a global path, a valid candidate is kept while the optimizer goes on
-            # smoothing (the path's corners are still in it) for GLOBAL_POLISH_ITERATIONS.
-            keep = check.valid & s.global_seeded
+            # smoothing (the path's corners are still in it) for GLOBAL_POLISH_ITERATIONS;
+            # a pending path's check is the fallback's.
+            keep = cand_valid & s.global_seeded
             s = s._replace(
                 fallback=jnp.where(keep, trajs[cand], s.fallback),
-                fallback_check=jax.tree_util.tree_map(lambda a, b: jnp.where(keep, a, b),
-                                                      check, s.fallback_check),
-                fallback_cost=jnp.where(keep, s.candidate_cost, s.fallback_cost),
-                fallback_seed=jnp.where(keep, cand, s.fallback_seed))
+                fallback_check=jax.tree_util.tree_map(
+                    lambda a, b: jnp.where(keep | pend, a, b), check, s.fallback_check),
+                fallback_cost=jnp.where(keep, cand_cost, s.fallback_cost),
+                fallback_seed=jnp.where(keep, cand, s.fallback_seed),
+                pending=jnp.zeros((), bool))
         if seeding == "auto":
             # No seed free even at its waypoints after AUTO_FIRST_ITERATIONS, or none valid
             # every AUTO_LATE_ITERATIONS: the seeds are in the wrong homotopy class; restart
@@ -698,10 +738,11 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
                 ((s.block == sched.first) & (coarse < 0.0) & ~s.global_seeded)
                 | ((since > 0) & (since % sched.late == 0))) & (
                     s.attempts < GLOBAL_ATTEMPTS)
+            # Not in the last block: the next block checks the new global path's waypoints
+            # (and evaluates their objective), which ``finish`` may return.
+            need = need & (s.block < num_blocks)
             if polish_blocks:
-                # Not in the last block: the next block's objectives evaluate the new
-                # fallback (the global path's waypoints), which ``finish`` may return.
-                need = need & (s.first_block < 0) & (s.block < num_blocks)
+                need = need & (s.first_block < 0)
             return s, need
         return s, jnp.zeros((), bool)
 
@@ -747,20 +788,21 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         fallback_check0 = Check.failed(dtype, len(terms))
         global_attempts0 = jnp.asarray(0, jnp.int32)
         if seeding == "graph":
-            global0, along, fallback0, fallback_check0 = global_seeds(jnp.asarray(0))
+            # The path's waypoints are checked by the first block (``pending``).
+            global0, along, fallback0 = global_seeds(jnp.asarray(0))
             global_attempts0 = jnp.asarray(1, jnp.int32)
             first = jnp.where(global0, along, seeds)
         return LoopState(
             block=jnp.asarray(0), states=init(first), done=jnp.zeros(num_seeds, bool),
             nonfinite=jnp.zeros(num_seeds, bool), check=Check.failed(dtype, len(terms)),
             candidate=jnp.zeros((), jnp.int32), candidate_trajectory=seeds[0],
-            candidate_cost=jnp.asarray(jnp.nan, dtype),
+            candidate_cost=jnp.asarray(jnp.nan, dtype), checked_seed=jnp.zeros((), jnp.int32),
             ranks=jnp.full(num_seeds, -jnp.inf, dtype),
             iterations=jnp.zeros(num_seeds, jnp.int32),
             history=jnp.full((num_iters, num_seeds), jnp.nan, dtype), key=k_loop,
             stall=jnp.zeros(num_seeds, jnp.int32), global_seeded=global0, fallback=fallback0,
             fallback_check=fallback_check0, fallback_cost=jnp.asarray(jnp.nan, dtype),
-            restart_block=jnp.asarray(0),
+            pending=jnp.asarray(global0), restart_block=jnp.asarray(0),
             fallback_seed=jnp.asarray(-1, jnp.int32), attempts=global_attempts0,
             best=seeds[0], best_check=Check.failed(dtype, len(terms)),
             best_cost=jnp.asarray(jnp.inf, dtype), best_seed=jnp.asarray(-1, jnp.int32),
@@ -777,7 +819,7 @@ def build_loop(problem: Any, planner: Planner, key: jax.Array, terms: Any = (), 
         else:
             costs = jax.vmap(lambda t: planner.objective(ctx, t[1:-1]))(both)
         use_fallback = ~s.check.valid & s.fallback_check.valid & jnp.isfinite(costs[1])
-        index = jnp.where(use_fallback, s.fallback_seed, s.candidate).astype(jnp.int32)
+        index = jnp.where(use_fallback, s.fallback_seed, s.checked_seed).astype(jnp.int32)
         best = jnp.maximum(index, 0)
         check = jax.tree_util.tree_map(lambda a, b: jnp.where(use_fallback, a, b),
                                        s.fallback_check, s.check)
