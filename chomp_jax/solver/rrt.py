@@ -14,7 +14,10 @@ straight segment joins them. Every shape is fixed, so it is one jitted, vmappabl
   kept as far as the segment is free at the check resolution (``extend_prefix``);
 * then, for the ``num_connect`` closest pairs of (new node, other tree's node), the other
   tree's node steps toward the new one by at most ``connect_span``, as far as the segment
-  is free (RRT-Connect's CONNECT, ``connect_grow``); a step that reaches it joins the trees;
+  is free (RRT-Connect's CONNECT, ``connect_grow``); a step that reaches it joins the trees.
+  These connections are checked in the next iteration, in the same collision call as its
+  extensions: one call per iteration (each call site of the distances is its own code in
+  the compiled program), the connections one iteration late;
 * optionally both trees start from the free ends of a guide path (``guide``: a trajectory
   the optimizer could not clear), so the search only bridges its blocked stretch;
 * the loop stops at the first free connection or after ``max_iterations``;
@@ -32,6 +35,7 @@ is reused across problems.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import jax
@@ -57,6 +61,18 @@ class GlobalPath(NamedTuple):
     nodes: jax.Array
 
 
+class _Connect(NamedTuple):
+    """The connections of one iteration's new nodes, checked in the next iteration."""
+
+    tree: jax.Array  # () int32: the tree of the new nodes
+    pos: jax.Array  # (K,) int32: their slots in it (capacity: unusable)
+    x: jax.Array  # (K, dof) the new nodes
+    near: jax.Array  # (K,) int32: the other tree's nearest node to each
+    a: jax.Array  # (K, dof) that node
+    gap: jax.Array  # (K,) largest joint distance between the two
+    usable: jax.Array  # (K,) bool
+
+
 class _Trees(NamedTuple):
     nodes: jax.Array  # (2, C, dof)
     parent: jax.Array  # (2, C) int32
@@ -65,6 +81,7 @@ class _Trees(NamedTuple):
     link: jax.Array  # (2,) int32: joined nodes of tree 0 and tree 1
     it: jax.Array  # () int32
     key: jax.Array
+    connect: _Connect  # the previous iteration's connections
 
 
 MARGIN_RAMP = 0.5
@@ -93,9 +110,26 @@ def free_prefix(problem: Any, a: jax.Array, b: jax.Array, num_points: int,
     The segments are checked at t = 1/num_points … 1 (``segments_free``); the count k says
     that the part a → a + (k / num_points)(b − a) is free (``num_points``: all of it).
     """
-    pts = _segment_points(a, b, num_points)
-    free = _free(problem, pts.reshape(-1, a.shape[-1]), margin).reshape(pts.shape[:2])
-    return jnp.sum(jnp.cumprod(free.astype(jnp.int32), axis=1), axis=1).astype(jnp.int32)
+    return free_prefixes(problem, [(a, b, num_points)], margin)[0]
+
+
+def free_prefixes(problem: Any, segments: Sequence[tuple[jax.Array, jax.Array, int]],
+                  margin: Any = 0.0) -> list[jax.Array]:
+    """``free_prefix`` of several batches of segments (a, b, num_points) in one collision call.
+
+    Returns:
+      One (B,) int32 array of leading free points per batch.
+    """
+    pts = [_segment_points(a, b, n) for a, b, n in segments]
+    dof = pts[0].shape[-1]
+    free = _free(problem, jnp.concatenate([p.reshape(-1, dof) for p in pts]), margin)
+    out, start = [], 0
+    for p in pts:
+        size = p.shape[0] * p.shape[1]
+        f = free[start:start + size].reshape(p.shape[:2]).astype(jnp.int32)
+        out.append(jnp.sum(jnp.cumprod(f, axis=1), axis=1).astype(jnp.int32))
+        start += size
+    return out
 
 
 def _segment_points(a: jax.Array, b: jax.Array, num_points: int) -> jax.Array:
@@ -200,17 +234,29 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
                                                 connect_span, margin)
         count0 = jnp.where(use_guide, guided, count0).astype(jnp.int32)
         max_depth = max_depth + guide.shape[0]
-    state0 = _Trees(nodes0, parent0, count0, jnp.asarray(False), jnp.zeros((2,), jnp.int32),
-                    jnp.asarray(0), key)
     slot = jnp.arange(capacity)
 
     def nearest(tree_nodes, count, x):
         d = jnp.sum((x[:, None, :] - tree_nodes[None]) ** 2, axis=-1)  # (B, C)
         return jnp.argmin(jnp.where(slot[None] < count, d, jnp.inf), axis=1)
 
+    # The first iteration's connection: the start tree's last node (the start, or the end of
+    # a guide's free stretch) toward the goal tree's nearest node; the other slots unused.
+    tip = count0[0] - 1
+    first = jnp.arange(num_connect) == 0
+    x0 = jnp.broadcast_to(nodes0[0, tip], (num_connect, dof))
+    near0 = nearest(nodes0[1], count0[1], x0).astype(jnp.int32)
+    a0 = nodes0[1][near0]
+    connect0 = _Connect(jnp.zeros((), jnp.int32),
+                        jnp.where(first, tip, capacity).astype(jnp.int32), x0, near0, a0,
+                        jnp.max(jnp.abs(a0 - x0), axis=-1), first)
+    state0 = _Trees(nodes0, parent0, count0, jnp.asarray(False), jnp.zeros((2,), jnp.int32),
+                    jnp.asarray(0), key, connect0)
+
     num_targets = 2 * batch
 
-    def extend(tree_nodes, parent, count, other_nodes, other_count, k):
+    def propose(tree_nodes, count, other_nodes, other_count, k):
+        # The tree's extensions: each of the targets pulls its nearest node by ``step``.
         k_u, k_b, k_o, k_s, k_n = jax.random.split(k, 5)
         uniform = lo + jax.random.uniform(k_u, (num_targets, dof), dtype) * (hi - lo)
         other = other_nodes[jax.random.randint(k_o, (num_targets,), 0, other_count)]
@@ -225,70 +271,76 @@ def rrt_connect(problem: Any, key: jax.Array, resolution: Any, *, capacity: int 
         near = nearest(tree_nodes, count, target)
         base = tree_nodes[near]
         delta = target - base
-        span = jnp.max(jnp.abs(delta), axis=-1, keepdims=True)
-        new = base + delta * jnp.minimum(1.0, step / jnp.maximum(span, 1e-12))
-        if extend_prefix:
-            # Extend as far as the segment is free (RRT-Connect's "extend until blocked"):
-            # a tree rooted close to an obstacle (a goal inside a shelf) still grows by
-            # short steps where every full step collides.
-            k = free_prefix(problem, base, new, n_ext, margin)
-            new = base + (k.astype(dtype) / n_ext)[:, None] * (new - base)
-            ok = (k >= min_points) & (span[:, 0] > 1e-9)
-        else:
-            ok = segments_free(problem, base, new, n_ext, margin) & (span[:, 0] > 1e-9)
+        span = jnp.max(jnp.abs(delta), axis=-1)
+        new = base + delta * jnp.minimum(1.0, step / jnp.maximum(span, 1e-12))[:, None]
+        return near, base, new, span
+
+    def append(tree_nodes, parent, count, ok, x, par):
+        # Nodes x (N, dof) where ok, with parents par, after the tree's ``count`` nodes.
         rank = jnp.cumsum(ok) - 1
         pos = jnp.where(ok & (count + rank < capacity), count + rank, capacity)
-        tree_nodes = tree_nodes.at[pos].set(new, mode="drop")
-        parent = parent.at[pos].set(near.astype(jnp.int32), mode="drop")
+        tree_nodes = tree_nodes.at[pos].set(x, mode="drop")
+        parent = parent.at[pos].set(par.astype(jnp.int32), mode="drop")
         added = jnp.minimum(count + jnp.sum(ok), capacity).astype(jnp.int32)
-        return tree_nodes, parent, added, new, pos
+        return tree_nodes, parent, added, pos
 
     def one_iteration(s: _Trees) -> _Trees:
         # The smaller tree grows (as RRT-Connect swaps its trees), by two batches at once: a
         # tree rooted in a narrow passage (a goal inside a cage) gets the samples it needs.
         t = jnp.argmin(s.count)
         key, k_ext = jax.random.split(s.key, 3)[:2]
-        other_nodes, other_count = s.nodes[1 - t], s.count[1 - t]
-        n, p, c, cand_x, cand_pos = extend(s.nodes[t], s.parent[t], s.count[t], other_nodes,
-                                           other_count, k_ext)
-        other_near = nearest(other_nodes, other_count, cand_x)
-        other_x = other_nodes[other_near]
-        gap = jnp.max(jnp.abs(other_x - cand_x), axis=-1)
-        if not connect_grow:
-            usable = (cand_pos < capacity) & (gap <= connect_span)
-            _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
-            free = (segments_free(problem, cand_x[pick], other_x[pick], n_con, margin)
-                    & usable[pick])
-            o_nodes, o_parent, o_count = other_nodes, s.parent[1 - t], other_count
-        else:
-            # RRT-Connect's CONNECT: the other tree's nearest nodes step toward the closest
-            # new nodes, by at most connect_span, as far as the segment is free; a step that
-            # reaches its new node joins the trees, the others become nodes of the other tree.
-            usable = cand_pos < capacity
-            _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
-            a, g = other_x[pick], gap[pick]
-            end = a + (cand_x[pick] - a) * jnp.minimum(
-                1.0, connect_span / jnp.maximum(g, 1e-12))[:, None]
-            k = free_prefix(problem, a, end, n_con, margin)
-            free = (k == n_con) & (g <= connect_span) & usable[pick]
-            grow = ~free & usable[pick] & (k >= min_points) & (g > 1e-9)
-            rank = jnp.cumsum(grow) - 1
-            pos = jnp.where(grow & (other_count + rank < capacity), other_count + rank,
-                            capacity)
-            o_nodes = other_nodes.at[pos].set(a + (k.astype(dtype) / n_con)[:, None] * (end - a),
-                                              mode="drop")
-            o_parent = s.parent[1 - t].at[pos].set(other_near[pick].astype(jnp.int32),
-                                                   mode="drop")
-            o_count = jnp.minimum(other_count + jnp.sum(grow), capacity).astype(jnp.int32)
+        near, base, new, span = propose(s.nodes[t], s.count[t], s.nodes[1 - t],
+                                        s.count[1 - t], k_ext)
+        # RRT-Connect's CONNECT for the previous iteration's new nodes: the other tree's
+        # nearest nodes step toward them, by at most connect_span, as far as the segment is
+        # free; a step that reaches its new node joins the trees, the others (with
+        # ``connect_grow``) become nodes of the other tree. One collision call checks these
+        # and this iteration's extensions.
+        c = s.connect
+        end = c.a + (c.x - c.a) * jnp.minimum(
+            1.0, connect_span / jnp.maximum(c.gap, 1e-12))[:, None]
+        k_new, k_con = free_prefixes(problem, [(base, new, n_ext), (c.a, end, n_con)], margin)
+        free = (k_con == n_con) & (c.gap <= connect_span) & c.usable
+        o = 1 - c.tree
+        nodes, parent, count = s.nodes, s.parent, s.count
+        if connect_grow:
+            grow = ~free & c.usable & (k_con >= min_points) & (c.gap > 1e-9)
+            grown = c.a + (k_con.astype(dtype) / n_con)[:, None] * (end - c.a)
+            o_nodes, o_parent, o_count, _ = append(nodes[o], parent[o], count[o], grow,
+                                                   grown, c.near)
+            nodes, parent, count = (nodes.at[o].set(o_nodes), parent.at[o].set(o_parent),
+                                    count.at[o].set(o_count))
         hit = jnp.any(free)
-        c_best = pick[jnp.argmax(free)]
-        own, oth = cand_pos[c_best], other_near[c_best]
-        link = jnp.where(t == 0, jnp.stack([own, oth]), jnp.stack([oth, own]))
-        nodes = s.nodes.at[t].set(n).at[1 - t].set(o_nodes)
-        parent = s.parent.at[t].set(p).at[1 - t].set(o_parent)
-        count = s.count.at[t].set(c).at[1 - t].set(o_count)
-        return _Trees(nodes, parent, count, hit,
-                      jnp.where(hit, link, s.link).astype(jnp.int32), s.it + 1, key)
+        best = jnp.argmax(free)
+        own, oth = c.pos[best], c.near[best]
+        link = jnp.where(c.tree == 0, jnp.stack([own, oth]), jnp.stack([oth, own]))
+        # This iteration's extensions, as far as each segment is free (``extend_prefix``:
+        # RRT-Connect's "extend until blocked", so that a tree rooted close to an obstacle,
+        # a goal inside a shelf, still grows by short steps where every full step
+        # collides), after the connections' nodes when both grow the same tree.
+        if extend_prefix:
+            new = base + (k_new.astype(dtype) / n_ext)[:, None] * (new - base)
+            ok = (k_new >= min_points) & (span > 1e-9)
+        else:
+            ok = (k_new == n_ext) & (span > 1e-9)
+        t_nodes, t_parent, t_count, pos = append(nodes[t], parent[t], count[t], ok, new, near)
+        nodes, parent, count = (nodes.at[t].set(t_nodes), parent.at[t].set(t_parent),
+                                count.at[t].set(t_count))
+        # The connections of the new nodes, checked next iteration: the ``num_connect``
+        # closest to the other tree.
+        other_nodes, other_count = nodes[1 - t], count[1 - t]
+        other_near = nearest(other_nodes, other_count, new)
+        other_x = other_nodes[other_near]
+        gap = jnp.max(jnp.abs(other_x - new), axis=-1)
+        usable = pos < capacity
+        if not connect_grow:
+            usable = usable & (gap <= connect_span)
+        _, pick = jax.lax.top_k(jnp.where(usable, -gap, -jnp.inf), num_connect)
+        connect = _Connect(t.astype(jnp.int32), pos[pick].astype(jnp.int32), new[pick],
+                           other_near[pick].astype(jnp.int32), other_x[pick], gap[pick],
+                           usable[pick])
+        return _Trees(nodes, parent, count, hit, jnp.where(hit, link, s.link).astype(jnp.int32),
+                      s.it + 1, key, connect)
 
     s = jax.lax.while_loop(lambda s: ~s.found & (s.it < max_iterations), one_iteration,
                            state0)
