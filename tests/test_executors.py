@@ -92,6 +92,33 @@ def test_local_processes_survive_a_killed_worker(tmp_path, monkeypatch, referenc
     _check(out, reference, made)
 
 
+def _kill_before_the_tasks(monkeypatch, kill):
+    """Make the sweep's executor kill one worker after it started and before its tasks run.
+
+    A Ray actor that has returned one result may already have finished its other task
+    (IN_FLIGHT tasks are handed to it at once, and a task of the test's size takes
+    milliseconds), so a kill after the first result need not leave it any work to lose.
+    Killed before its tasks, the actor holds unfinished tasks whatever the timing.
+    """
+    made = []
+    original = executors.make_executor
+
+    def make(*args, **kwargs):
+        ex = original(*args, **kwargs)
+        run = ex.run
+
+        def kill_and_run(tasks, on_result):
+            made.append(kill(ex))
+            run(tasks, on_result)
+
+        ex.run = kill_and_run
+        made.append(ex)
+        return ex
+
+    monkeypatch.setattr(sweep_mod.executors, "make_executor", make)
+    return made
+
+
 def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference):
     ray = pytest.importorskip("ray", reason="ray cannot be imported (pip install "
                                             "'chomp_jax[ray]')")
@@ -100,7 +127,7 @@ def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference):
         ray.kill(ex.actors[0])
         return "actor 0"
 
-    made = _kill_after_first_result(monkeypatch, kill)
+    made = _kill_before_the_tasks(monkeypatch, kill)
     out = tmp_path / "ray"
     # A local cluster of 2 CPUs (ray.init(num_cpus=2)), started and shut down by the sweep.
     cfg = load_config(CONFIG, [*GRID, f"out={out}", "sweep.executor=ray"])
