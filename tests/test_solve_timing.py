@@ -19,7 +19,7 @@ from chomp_jax.timing import fit_spline, joint_limits, spline_eval
 
 LIMITS = joint_limits([1.5, 1.0], [4.0, 3.0], [60.0, 40.0], ("x", "y"))
 SPEC = cj.TimingSpec.from_limits(LIMITS, dt=0.005, max_duration=8.0)
-OPTIONS = dict(num_waypoints=16, num_seeds=4, timing=SPEC)
+OPTIONS = dict(num_waypoints=16, num_seeds=4, timing=SPEC, seeding="local")  # timing under test
 
 
 def _problem(center=(0.0, 0.05), radius=0.5):
@@ -89,7 +89,8 @@ def test_result_is_timed_within_the_limits(timed_result):
 
 def test_timing_is_off_by_default_and_validated():
     problem = _problem()
-    res = cj.jit_solve(num_waypoints=16, num_seeds=2)(problem, cj.Chomp(), jax.random.key(0))
+    res = cj.jit_solve(num_waypoints=16, num_seeds=2, seeding="local")(problem, cj.Chomp(),
+                                                                      jax.random.key(0))
     assert res.timed is None
     with pytest.raises(ValueError, match="timing: limits for 3 joints"):
         cj.jit_solve(num_waypoints=16, timing=cj.TimingSpec((1.0,) * 3, (1.0,) * 3,
