@@ -45,28 +45,34 @@ def reference(tmp_path_factory):
     return csv_rows(out / "sweep.csv")
 
 
-def _kill_after_first_result(monkeypatch, kill):
-    """Make the sweep's executor kill one worker once the first task has come back."""
+def _wrap_executor_run(monkeypatch, wrap):
+    """Patch the sweep's executor factory so that each executor's ``run`` becomes
+    ``wrap(ex, run, made)``; ``made`` holds the executor, then what the kill returned."""
     made = []
     original = executors.make_executor
 
     def make(*args, **kwargs):
         ex = original(*args, **kwargs)
-        run = ex.run
+        ex.run = wrap(ex, ex.run, made)
+        made.append(ex)
+        return ex
 
+    monkeypatch.setattr(sweep_mod.executors, "make_executor", make)
+    return made
+
+
+def _kill_after_first_result(monkeypatch, kill):
+    """Make the sweep's executor kill one worker once the first task has come back."""
+    def wrap(ex, run, made):
         def run_and_kill(tasks, on_result):
             def first(task_id, result):
                 on_result(task_id, result)
                 if not made[1:]:
                     made.append(kill(ex))
             run(tasks, first)
+        return run_and_kill
 
-        ex.run = run_and_kill
-        made.append(ex)
-        return ex
-
-    monkeypatch.setattr(sweep_mod.executors, "make_executor", make)
-    return made
+    return _wrap_executor_run(monkeypatch, wrap)
 
 
 def _check(out, reference, made):
@@ -100,23 +106,13 @@ def _kill_before_the_tasks(monkeypatch, kill):
     milliseconds), so a kill after the first result need not leave it any work to lose.
     Killed before its tasks, the actor holds unfinished tasks whatever the timing.
     """
-    made = []
-    original = executors.make_executor
-
-    def make(*args, **kwargs):
-        ex = original(*args, **kwargs)
-        run = ex.run
-
+    def wrap(ex, run, made):
         def kill_and_run(tasks, on_result):
             made.append(kill(ex))
             run(tasks, on_result)
+        return kill_and_run
 
-        ex.run = kill_and_run
-        made.append(ex)
-        return ex
-
-    monkeypatch.setattr(sweep_mod.executors, "make_executor", make)
-    return made
+    return _wrap_executor_run(monkeypatch, wrap)
 
 
 def test_ray_cluster_survives_a_killed_actor(tmp_path, monkeypatch, reference):
