@@ -28,7 +28,9 @@ per-compilation options):
 * ``legacy``: XLA:CPU's legacy fusion emitters (``xla_cpu_use_fusion_emitters=false``);
 * ``level0``, ``level1``, ``level2``: XLA's backend (LLVM) optimization level, default 3;
 * ``cheap_llvm``: ``xla_llvm_disable_expensive_passes=true``;
-* ``suite``: level 0 and legacy emitters, as ``tests/conftest.py`` compiles the test suite.
+* ``suite``: level 0 and legacy emitters, as ``tests/conftest.py`` compiles the test suite;
+* ``fast_compile``, ``fast_runtime``: XLA:CPU's optimization presets
+  (``xla_cpu_opt_preset``; the default preset is ``CPU_OPT_PRESET_DEFAULT``).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ import sys
 
 import numpy as np
 
-SETTINGS: dict[str, dict[str, bool | int]] = {
+SETTINGS: dict[str, dict[str, bool | int | str]] = {
     "library": {},
     "legacy": {"xla_cpu_use_fusion_emitters": False},
     "level0": {"xla_backend_optimization_level": 0},
@@ -49,13 +51,16 @@ SETTINGS: dict[str, dict[str, bool | int]] = {
     "level2": {"xla_backend_optimization_level": 2},
     "cheap_llvm": {"xla_llvm_disable_expensive_passes": True},
     "suite": {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False},
+    "fast_compile": {"xla_cpu_opt_preset": "CPU_OPT_PRESET_FAST_COMPILE"},
+    "fast_runtime": {"xla_cpu_opt_preset": "CPU_OPT_PRESET_FAST_RUNTIME"},
 }
 """Each setting's XLA debug options (on top of the library's own)."""
 
 
 def flags(setting: str) -> str:
     """A setting as ``XLA_FLAGS`` text (``--name=value`` each)."""
-    return " ".join(f"--{k}={str(v).lower()}" for k, v in SETTINGS[setting].items())
+    return " ".join(f"--{k}={str(v).lower() if isinstance(v, bool) else v}"
+                    for k, v in SETTINGS[setting].items())
 
 _PREAMBLE = """
 import json, sys, time

@@ -180,18 +180,25 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
                     r, t = eye, axis * value
                 local_pos = local_pos.at[b].add(local_rot[b] @ t)
                 local_rot = local_rot.at[b].set(local_rot[b] @ r)
-    # Frames (0 the world, b + 1 moving body b), composed down the tree: two 3 x 3 products
-    # per body, its joints already in its local transform. The local transforms are split
-    # once (the transpose of one split is one concatenate; slicing them body by body would
-    # transpose to one full-size pad per body).
-    rot = [eye]
-    pos = [jnp.zeros(3, dtype)]
+    # Frames (0 the world, b + 1 moving body b), composed down the tree in one ``lax.scan``
+    # over the moving bodies (parents first): two 3 x 3 products per body. The loop body is
+    # compiled once however many bodies the robot has; unrolled, every body added its own
+    # kernels at every collision call site of a solve (its forward pass and its transpose),
+    # which made most of the kinematics' share of the compile of an arm with many joints.
+    rot = jnp.zeros((num_bodies + 1, 3, 3), dtype).at[0].set(eye)
+    pos = jnp.zeros((num_bodies + 1, 3), dtype)
     if num_bodies:
-        rot_b = [r.reshape(3, 3) for r in jnp.split(local_rot, num_bodies)]
-        pos_b = [x.reshape(3) for x in jnp.split(local_pos, num_bodies)]
-    for b, p in enumerate(params.parent):
-        pos.append(pos[p] + rot[p] @ pos_b[b])
-        rot.append(rot[p] @ rot_b[b])
+        def compose(frames, body):
+            rot, pos = frames
+            b, p, local_r, local_p = body
+            rot = jax.lax.dynamic_update_index_in_dim(rot, _matmul(rot[p], local_r), b + 1, 0)
+            pos = jax.lax.dynamic_update_index_in_dim(
+                pos, pos[p] + _matvec(rot[p], local_p), b + 1, 0)
+            return (rot, pos), None
+
+        order = (jnp.arange(num_bodies, dtype=jnp.int32),
+                 jnp.asarray(params.parent, dtype=jnp.int32), local_rot, local_pos)
+        (rot, pos), _ = jax.lax.scan(compose, (rot, pos), order)
     # The spheres in one matrix product: x_s = R_f g_s + p_f is linear in the frames'
     # entries, so (S, 3) = [R_f (row-major), p_f]_f (12 F) @ placement (12 F, 3 S). Under
     # ``jax.vmap`` the configurations become the rows of one GEMM whose output is contiguous
@@ -199,8 +206,7 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
     # centres sphere-major, and every pairwise cost that read them (S x S self pairs, S x
     # obstacles) re-read them with strides (benchmarks/README.md, "Self pairs in blocks,
     # sphere centres in one product").
-    frames = jnp.concatenate([jnp.concatenate([r.reshape(9), x])
-                              for r, x in zip(rot, pos, strict=True)])
+    frames = jnp.concatenate([rot.reshape(-1, 9), pos], axis=1).reshape(-1)
     return (frames @ sphere_placement(params.geom_pos.astype(dtype), params.geom_body,
                                       num_bodies + 1)).reshape(-1, 3)
 
