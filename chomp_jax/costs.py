@@ -148,5 +148,5 @@ def trajectory_clearance(problem: Any, points: jax.Array, backend: CollisionBack
     if robot.self_pairs.shape[0] == 0:
         self_min = jnp.full(points.shape[:1], 1e3, points.dtype)
     else:
-        self_min = jnp.min(robot.self_distances(centers), axis=-1)
+        self_min = robot.self_min_distance(centers)
     return world_min, self_min

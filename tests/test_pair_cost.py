@@ -12,11 +12,21 @@ import numpy as np
 import pytest
 
 from chomp_jax.costs import obstacle_potential
-from chomp_jax.geometry.pair_cost import block_pair_cost, dense_pair_cost
+from chomp_jax.geometry.pair_cost import (
+    MERGE_SLACK,
+    block_layout,
+    block_min_distance,
+    block_pair_cost,
+    dense_pair_cost,
+)
+from chomp_jax.numerics import safe_norm
 from chomp_jax.robots.base import pair_blocks
 
 S = 14
 BLOCKS = ((0, 3, 5, 9), (0, 3, 12, 14), (3, 5, 9, 12), (7, 8, 0, 2), (9, 11, 11, 13))
+MERGED = ((0, 3, 5, 9), (0, 3, 10, 14), (3, 5, 5, 9), (3, 5, 10, 13), (9, 11, 11, 13))
+"""Blocks that ``block_layout`` merges: four into one rectangle with entries that are not
+pairs (column 9, and (3..4, 13)), the last alone."""
 
 
 def _enumerate(blocks):
@@ -51,8 +61,9 @@ def _ref_cost(x, r, eps, pairs):
 
 def _kernel(layout, pairs):
     """(x, r, eps) -> cost through the kernel under test, eps given per pair."""
-    if layout == "blocks":
-        return lambda x, r, eps: block_pair_cost(x, r, eps, BLOCKS, obstacle_potential)
+    if layout in ("blocks", "merged"):
+        blocks = BLOCKS if layout == "blocks" else MERGED
+        return lambda x, r, eps: block_pair_cost(x, r, eps, blocks, obstacle_potential)
     i, j = pairs[:, 0], pairs[:, 1]
     sym = jnp.zeros((S, S)).at[i, j].set(1.0).at[j, i].set(1.0)
 
@@ -74,13 +85,13 @@ def _inputs(seed, pairs):
 
 
 def _layouts():
-    return [("blocks", _enumerate(BLOCKS)),
+    return [("blocks", _enumerate(BLOCKS)), ("merged", _enumerate(MERGED)),
             ("dense", _scattered(np.random.default_rng(7)))]
 
 
 @pytest.mark.parametrize("layout,pairs", _layouts())
 def test_value_and_gradients_match_reference(layout, pairs):
-    assert (layout == "blocks") == bool(pair_blocks(pairs))
+    assert (layout != "dense") == bool(pair_blocks(pairs))
     kernel = jax.jit(jax.value_and_grad(_kernel(layout, pairs), argnums=(0, 1, 2)))
     ref = jax.jit(jax.value_and_grad(lambda x, r, e: _ref_cost(x, r, e, pairs),
                                      argnums=(0, 1, 2)))
@@ -130,6 +141,46 @@ def test_forward_mode_and_hessian_vector_products(layout, pairs):
                                           (tangents[0],))[1])
     np.testing.assert_allclose(hvp(kernel)(x), hvp(ref)(x), rtol=1e-9, atol=1e-10)
     assert float(jnp.max(jnp.abs(hvp(kernel)(x)))) > 1.0  # curvature inside the band
+
+
+def test_block_layout_merges_blocks_and_keeps_each_pair_once():
+    rects = block_layout(MERGED)
+    assert [(r.a0, r.a1, r.b0, r.b1) for r in rects] == [(0, 5, 5, 14), (9, 11, 11, 13)]
+    merged, alone = rects
+    assert alone.pair is None and alone.offset == 38
+    assert np.sum(merged.pair < 0) == 7  # column 9 (5 rows) and (3..4, 13)
+    # Each pair is one entry of one rectangle, at its own row and column.
+    pairs = _enumerate(MERGED)
+    seen = np.zeros(len(pairs), int)
+    for r in rects:
+        idx = (np.arange(r.offset, r.offset + (r.a1 - r.a0) * (r.b1 - r.b0)).reshape(
+            r.a1 - r.a0, r.b1 - r.b0) if r.pair is None else r.pair)
+        for (a, b), p in np.ndenumerate(idx):
+            if p >= 0:
+                seen[p] += 1
+                assert tuple(pairs[p]) == (r.a0 + a, r.b0 + b)
+    assert np.all(seen == 1)
+    entries = sum((r.a1 - r.a0) * (r.b1 - r.b0) for r in rects)
+    assert entries <= (1 + MERGE_SLACK) * len(pairs)
+    # No slack: nothing that adds an entry merges (the two exact halves still do).
+    assert len(block_layout(MERGED, slack=0.0)) == 4
+    assert len(block_layout(BLOCKS)) == len(BLOCKS)
+
+
+@pytest.mark.parametrize("blocks", [BLOCKS, MERGED])
+def test_block_min_distance_is_the_minimum_over_the_pairs(blocks):
+    pairs = _enumerate(blocks)
+    rng = np.random.default_rng(11)
+    xs = rng.uniform(0.0, 0.3, (6, S, 3))
+    r = rng.uniform(0.04, 0.1, S)
+    i, j = pairs[:, 0], pairs[:, 1]
+    # Entries that are not pairs lie closer than every pair: a wrong mask would show.
+    xs[:, 9] = xs[:, 0]
+    xs[:, 13] = xs[:, 3]
+    ref = np.min(np.linalg.norm(xs[:, i] - xs[:, j], axis=-1) - r[i] - r[j], axis=-1)
+    got = jax.jit(lambda x: block_min_distance(x, jnp.asarray(r), blocks, safe_norm))(
+        jnp.asarray(xs))
+    np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-12)
 
 
 def test_vmapped_kernel_equals_per_configuration_calls():
@@ -200,6 +251,10 @@ def test_robot_self_cost_vmapped_and_mapped_matches_the_gather_reference(name, l
         centers)
     g_ref = jax.jit(jax.grad(lambda c: jnp.sum(ref(c))))(centers)
     np.testing.assert_allclose(np.asarray(g), np.asarray(g_ref), rtol=1e-7, atol=1e-7)
+    # The checks' minimum over the pairs (merged rectangles with the blocks).
+    np.testing.assert_allclose(np.asarray(jax.jit(robot.self_min_distance)(centers)),
+                               np.min(np.asarray(gather.self_distances(centers)), axis=-1),
+                               rtol=1e-12)
 
 
 def _link_pairs(rng, sizes, keep):

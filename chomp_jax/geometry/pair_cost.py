@@ -20,8 +20,10 @@ any differentiable ``c(d, ε)`` works.
 Two layouts, one configuration at a time (``jax.vmap`` adds configurations):
 
 * ``block_pair_cost``: the pairs are the row-major enumeration of index rectangles
-  [a0, a1) × [b0, b1) (``robots.base.pair_blocks``); each block is evaluated on contiguous
-  slices.
+  [a0, a1) × [b0, b1) (``robots.base.pair_blocks``). Blocks are evaluated on contiguous
+  slices, a few at a time: ``block_layout`` merges neighbouring blocks into bounding
+  rectangles while the entries they evaluate stay within ``MERGE_SLACK`` of the pairs, and
+  masks the entries that are not pairs.
 * ``dense_pair_cost``: scattered pairs; all S × S distances from the Gram matrix of the
   centres, masked by a symmetric 0/1 matrix of the pairs (each pair counted once).
 
@@ -33,12 +35,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-__all__ = ["block_pair_cost", "dense_pair_cost"]
+__all__ = ["block_layout", "block_min_distance", "block_pair_cost", "dense_pair_cost"]
 
 Potential = Callable[[jax.Array, jax.Array], jax.Array]
 
@@ -71,20 +75,140 @@ def _dot(a: jax.Array | None, t, dtype) -> jax.Array:
 # Blocks of contiguous index rectangles.
 
 
-def _each_block(blocks, x: jax.Array, r: jax.Array, eps: jax.Array):
-    """The pieces of each block of ``block_pair_cost``, in order.
+MERGE_SLACK = 0.25
+"""Largest share of entries beyond the pairs that ``block_layout`` evaluates in merged
+rectangles (a robot-independent choice). Every rectangle is a few kernels at every call site
+of a solve (the costs, their derivatives, the checks), so a robot whose checked link pairs
+make many small blocks (two arms: 21) compiled mostly pair blocks; merged into their bounding
+rectangles they are a few (three there) for at most this much extra arithmetic
+(``benchmarks/README.md``, "Kinematics in a loop, pair blocks merged")."""
 
-    Yields per block its row range, column range, clearances (a, b), centre differences
-    (a, b, 3), floored centre distances (a, b) and sphere distances (a, b).
+
+class Rect(NamedTuple):
+    """One rectangle of ``block_layout``: sphere rows [a0, a1) × columns [b0, b1).
+
+    Attributes:
+      a0, a1, b0, b1: the index ranges.
+      pair: (a1 − a0, b1 − b0) int array: the index of each entry's pair in the blocks'
+        enumeration, −1 for an entry that is not a pair; None when the rectangle is one
+        block (its entries are pairs ``offset`` … in order).
+      offset: the first pair of a one-block rectangle (0 otherwise).
     """
-    offset = 0
-    for a0, a1, b0, b1 in blocks:
-        n = (a1 - a0) * (b1 - b0)
-        e = eps[offset:offset + n].reshape(a1 - a0, b1 - b0)
-        offset += n
+
+    a0: int
+    a1: int
+    b0: int
+    b1: int
+    pair: np.ndarray | None
+    offset: int
+
+
+def _area(r) -> int:
+    return (r[1] - r[0]) * (r[3] - r[2])
+
+
+def block_layout(blocks, slack: float = MERGE_SLACK) -> tuple[Rect, ...]:
+    """Blocks merged into bounding rectangles, greedily, within ``slack`` extra entries.
+
+    Starting from the blocks, the two rectangles whose bounding rectangle adds the fewest
+    entries are merged, as long as all rectangles together hold at most (1 + ``slack``) × P
+    entries (P pairs). Each pair belongs to exactly one rectangle (rectangles may overlap;
+    an entry of a rectangle counts only for its own blocks' pairs), so sums and minima over
+    the rectangles' pair entries are those over the pairs.
+
+    Args:
+      blocks: static ``((a0, a1, b0, b1), ...)`` (``robots.base.pair_blocks``).
+      slack: the extra share of entries allowed.
+
+    Returns:
+      ``Rect`` s, the merged ones with their pair map, in the order of their first block.
+    """
+    groups = [[k] for k in range(len(blocks))]
+    boxes = [tuple(b) for b in blocks]
+    num_pairs = sum(_area(b) for b in blocks)
+    total = num_pairs
+    while len(boxes) > 1:
+        arr = np.asarray(boxes)
+        lo = np.minimum(arr[:, None, [0, 2]], arr[None, :, [0, 2]])
+        hi = np.maximum(arr[:, None, [1, 3]], arr[None, :, [1, 3]])
+        sizes = (arr[:, 1] - arr[:, 0]) * (arr[:, 3] - arr[:, 2])
+        added = np.prod(hi - lo, axis=-1) - sizes[:, None] - sizes[None, :]
+        added[np.tril_indices(len(boxes))] = np.iinfo(np.int64).max
+        i, j = np.unravel_index(int(np.argmin(added)), added.shape)
+        if total + added[i, j] > (1.0 + slack) * num_pairs:
+            break
+        total += int(added[i, j])
+        boxes[i] = (int(lo[i, j, 0]), int(hi[i, j, 0]), int(lo[i, j, 1]), int(hi[i, j, 1]))
+        groups[i] = groups[i] + groups[j]
+        del boxes[j], groups[j]
+    starts = np.cumsum([0] + [_area(b) for b in blocks])
+    rects = []
+    for box, members in sorted(zip(boxes, groups, strict=True), key=lambda bg: min(bg[1])):
+        a0, a1, b0, b1 = box
+        if len(members) == 1:
+            rects.append(Rect(a0, a1, b0, b1, None, int(starts[members[0]])))
+            continue
+        pair = np.full((a1 - a0, b1 - b0), -1, np.int64)
+        for k in members:
+            c0, c1, d0, d1 = blocks[k]
+            pair[c0 - a0:c1 - a0, d0 - b0:d1 - b0] = (
+                starts[k] + np.arange((c1 - c0) * (d1 - d0)).reshape(c1 - c0, d1 - d0))
+        rects.append(Rect(a0, a1, b0, b1, pair, 0))
+    return tuple(rects)
+
+
+def _rect_eps(rect: Rect, eps: jax.Array) -> jax.Array:
+    """The clearance of every entry of ``rect`` (a positive one where it is not a pair)."""
+    if rect.pair is None:
+        n = _area(rect)
+        return eps[rect.offset:rect.offset + n].reshape(rect.a1 - rect.a0, rect.b1 - rect.b0)
+    padded = jnp.concatenate([eps, jnp.ones((1,), eps.dtype)])
+    return padded[np.where(rect.pair >= 0, rect.pair, eps.shape[0])]
+
+
+def _each_block(blocks, x: jax.Array, r: jax.Array, eps: jax.Array):
+    """The pieces of each rectangle of ``block_layout(blocks)``, in order.
+
+    Yields per rectangle the ``Rect``, its clearances (a, b), centre differences (a, b, 3),
+    floored centre distances (a, b), sphere distances (a, b) and its pair mask (a, b) (None
+    for a one-block rectangle).
+    """
+    for rect in block_layout(blocks):
+        a0, a1, b0, b1 = rect.a0, rect.a1, rect.b0, rect.b1
+        e = _rect_eps(rect, eps)
         diff = x[a0:a1, None, :] - x[None, b0:b1, :]
         dist = jnp.sqrt(jnp.maximum(jnp.sum(diff * diff, axis=-1), _MIN_SQUARED))
-        yield (a0, a1), (b0, b1), e, diff, dist, dist - r[a0:a1, None] - r[None, b0:b1]
+        mask = None if rect.pair is None else rect.pair >= 0
+        yield rect, e, diff, dist, dist - r[a0:a1, None] - r[None, b0:b1], mask
+
+
+def _masked(a: jax.Array, mask: np.ndarray | None, fill=0.0) -> jax.Array:
+    return a if mask is None else jnp.where(mask, a, fill)
+
+
+def block_min_distance(centers: jax.Array, radii: jax.Array, blocks,
+                       norm: Callable[[jax.Array], jax.Array]) -> jax.Array:
+    """Smallest sphere distance ‖x_i − x_j‖ − r_i − r_j over the blocks' pairs.
+
+    The rectangles of ``block_layout``; the entries that are not pairs are left out.
+
+    Args:
+      centers: (..., S, 3) sphere centres.
+      radii: (S,) radii.
+      blocks: static blocks (at least one).
+      norm: the norm of the differences along the last axis (the checks' ``safe_norm``).
+
+    Returns:
+      (...,) the minimum per configuration.
+    """
+    mins = []
+    for rect in block_layout(blocks):
+        a0, a1, b0, b1 = rect.a0, rect.a1, rect.b0, rect.b1
+        diff = centers[..., a0:a1, None, :] - centers[..., None, b0:b1, :]
+        d = norm(diff) - radii[a0:a1, None] - radii[None, b0:b1]
+        d = _masked(d, None if rect.pair is None else rect.pair >= 0, jnp.inf)
+        mins.append(jnp.min(d, axis=(-2, -1)))
+    return jnp.min(jnp.stack(mins), axis=0)
 
 
 def _block_value(potential: Potential, blocks, x: jax.Array, r: jax.Array,
@@ -94,8 +218,8 @@ def _block_value(potential: Potential, blocks, x: jax.Array, r: jax.Array,
     What a call that is not differentiated traces: no derivative arrays (``_block_parts``).
     """
     total = jnp.zeros((), x.dtype)
-    for _, _, e, _, _, d in _each_block(blocks, x, r, eps):
-        total = total + jnp.sum(potential(d, e))
+    for _, e, _, _, d, mask in _each_block(blocks, x, r, eps):
+        total = total + jnp.sum(_masked(potential(d, e), mask))
     return total
 
 
@@ -105,16 +229,21 @@ def _block_parts(potential: Potential, blocks, x: jax.Array, r: jax.Array, eps: 
     total = jnp.zeros((), x.dtype)
     gx = jnp.zeros_like(x)
     gr = jnp.zeros_like(r)
-    ge = []
-    for (a0, a1), (b0, b1), e, diff, dist, d in _each_block(blocks, x, r, eps):
+    ge = jnp.zeros_like(eps) if with_eps else None
+    for rect, e, diff, dist, d, mask in _each_block(blocks, x, r, eps):
+        a0, a1, b0, b1 = rect.a0, rect.a1, rect.b0, rect.b1
         c, dc, de = _potential_parts(potential, d, e, with_eps)
+        c, dc = _masked(c, mask), _masked(dc, mask)
         total = total + jnp.sum(c)
         f = (dc / dist)[..., None] * diff
         gx = gx.at[a0:a1].add(jnp.sum(f, axis=1)).at[b0:b1].add(-jnp.sum(f, axis=0))
         gr = gr.at[a0:a1].add(-jnp.sum(dc, axis=1)).at[b0:b1].add(-jnp.sum(dc, axis=0))
         if with_eps:
-            ge.append(de.reshape(-1))
-    return total, gx, gr, (jnp.concatenate(ge) if with_eps else None)
+            if rect.pair is None:
+                ge = ge.at[rect.offset:rect.offset + de.size].set(de.reshape(-1))
+            else:
+                ge = ge.at[rect.pair[mask]].set(de[mask])
+    return total, gx, gr, ge
 
 
 @partial(jax.custom_jvp, nondiff_argnums=(0, 1))

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from chomp_jax._pytree import pytree_dataclass, static_field
-from chomp_jax.geometry.pair_cost import block_pair_cost, dense_pair_cost
+from chomp_jax.geometry.pair_cost import block_min_distance, block_pair_cost, dense_pair_cost
 from chomp_jax.numerics import safe_norm
 
 ENDPOINT_LIMIT_TOLERANCE = 1e-4
@@ -121,13 +121,33 @@ class Robot:
         return dist - self.radii[i] - self.radii[j]
 
 
+    def self_min_distance(self, centers: jax.Array) -> jax.Array:
+        """Smallest signed distance over the checked self pairs, per configuration.
+
+        ``jnp.min(self_distances(centers), axis=-1)``, evaluated on the merged rectangles of
+        ``self_blocks`` (``geometry.pair_cost.block_layout``) where the robot has blocks: a
+        few rectangles per call site of a solve instead of one slice per block.
+
+        Args:
+          centers: (..., S, 3) sphere centres.
+
+        Returns:
+          (...,) the minimum (the robot must have at least one pair).
+        """
+        num_pairs = self.self_pairs.shape[0]
+        if self.self_blocks and sum((a1 - a0) * (b1 - b0)
+                                    for a0, a1, b0, b1 in self.self_blocks) == num_pairs:
+            return block_min_distance(centers, self.radii, self.self_blocks, safe_norm)
+        return jnp.min(self.self_distances(centers), axis=-1)
+
     def self_cost(self, centers: jax.Array, clearance: jax.Array,
                   potential: Callable[[jax.Array, jax.Array], jax.Array]) -> jax.Array:
         """Sum of ``potential(d, ε_p)`` over the self pairs, ε_p = min(clearance, cap_p).
 
-        With ``self_blocks`` the pairs are evaluated block by block on contiguous slices
-        (``geometry.pair_cost.block_pair_cost``); otherwise all S × S sphere distances are
-        computed from the Gram matrix of the centres and masked to the pairs
+        With ``self_blocks`` the pairs are evaluated on contiguous slices, blocks merged into
+        a few rectangles (``geometry.pair_cost.block_pair_cost``); otherwise all S × S
+        sphere distances are computed from the Gram matrix of the centres and masked to the
+        pairs
         (``geometry.pair_cost.dense_pair_cost``). Both compute the value and its derivatives
         in one pass (a ``jax.custom_jvp``), differentiable to any order.
 

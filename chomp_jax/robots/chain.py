@@ -3,13 +3,14 @@
 ``mjx.kinematics`` handles every MuJoCo feature and is the reference here; for the costs of
 a trajectory optimizer only body poses of hinge/slide trees are needed. This module reads
 the same compiled ``MjModel`` (body offsets, joint axes and anchors, geom offsets), evaluates
-every joint's transform in one batched expression and composes the bodies down the tree (a
-static loop at trace time, two 3x3 products per body). The traced program is that short
-instead of MuJoCo's general pipeline, so it compiles in a fraction of the time — which
-matters because a solve holds several kinematics calls (cost, gradient, checks, search);
-figures in ``benchmarks/README.md`` ("Design figures quoted from the code", "Joints in one
-batched expression"). Values agree with MuJoCo C ``mj_kinematics`` to
-1e-12 (tests/test_chain_fk.py).
+every joint's transform in one batched expression and composes the bodies down the tree
+(one ``lax.scan`` over the moving bodies, two 3x3 products per body). The traced program is
+that short instead of MuJoCo's general pipeline, and does not grow with the number of bodies,
+so it compiles in a fraction of the time — which matters because a solve holds several
+kinematics calls (cost, gradient, checks, search); figures in ``benchmarks/README.md``
+("Design figures quoted from the code", "Joints in one batched expression", "Kinematics in a
+loop, pair blocks merged"). Values agree with MuJoCo C ``mj_kinematics`` to 1e-12
+(tests/test_chain_fk.py).
 """
 
 from __future__ import annotations
@@ -141,8 +142,9 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
     bodies at once: for the first joint of every body as an elementwise combination of
     configuration-independent terms (``_joint_terms``), further joints of a body (rare:
     a URDF gives one per link) by batched products. The tree is then composed body by
-    body with two 3 x 3 products each. Assembling Rodrigues' matrix per joint and body made
-    a program several times longer, and a solve holds one per collision call site.
+    body with two 3 x 3 products each, in a ``lax.scan`` (parents come first). Assembling
+    Rodrigues' matrix per joint and body made a program several times longer, and a solve
+    holds one per collision call site.
 
     Args:
       params: ``ChainKinematics``.
