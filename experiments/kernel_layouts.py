@@ -7,9 +7,10 @@ within the limits, float32):
 * the sphere centres (``Robot.sphere_centers``), value alone and value with the gradient
   of a random linear function of them (``--fk-configs``, default 256: the configurations
   of one CHOMP iteration of 8 seeds), with their StableHLO line counts;
-* the smallest self-pair distance of each configuration, as the checks compute it, in
-  three layouts: the robot's blocks (``Robot.self_distances``), one gather of every pair,
-  and all S × S distances from the Gram matrix, masked to the pairs (``--check-configs``,
+* the smallest self-pair distance of each configuration in four layouts: the merged
+  rectangles the checks use (``Robot.self_min_distance``, ``geometry.pair_cost.block_layout``),
+  the robot's blocks one by one (``Robot.self_distances``), one gather of every pair, and
+  all S × S distances from the Gram matrix, masked to the pairs (``--check-configs``,
   default 1,056: one fine-check chunk with the waypoints), with each layout's StableHLO
   line count.
 
@@ -53,7 +54,7 @@ def gram_distances(x: jax.Array, r: jax.Array) -> jax.Array:
 
 
 def self_min_layouts(robot) -> dict:
-    """The checks' per-configuration self minimum in three layouts (same values).
+    """The per-configuration self minimum in four layouts (same values).
 
     The gather is ``Robot.self_distances`` of the same robot without blocks (its fallback
     layout); the dense one the Gram-matrix distances of ``geometry.pair_cost``.
@@ -62,6 +63,9 @@ def self_min_layouts(robot) -> dict:
     mask = np.zeros((robot.num_spheres,) * 2, bool)
     mask[i, j] = True
     unblocked = dataclasses.replace(robot, self_blocks=())
+
+    def merged(c):
+        return robot.self_min_distance(c)
 
     def blocks(c):
         return jnp.min(robot.self_distances(c), axis=-1)
@@ -73,7 +77,8 @@ def self_min_layouts(robot) -> dict:
         d = jax.vmap(lambda x: gram_distances(x, robot.radii))(c)
         return jnp.min(jnp.where(mask, d, jnp.inf), axis=(-1, -2))
 
-    return {"blocks": blocks, "gather": gather, "dense (Gram)": dense}
+    return {"merged rectangles (the checks')": merged, "blocks": blocks, "gather": gather,
+            "dense (Gram)": dense}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -107,7 +112,7 @@ def main(argv: list[str] | None = None) -> None:
             got = np.asarray(jitted(x))
             ref = got if ref is None else ref
             if not np.allclose(got, ref, atol=1e-5):
-                raise SystemExit(f"{name}: layout {layout!r} disagrees with the blocks")
+                raise SystemExit(f"{name}: layout {layout!r} disagrees with the first")
             rows.append((name, f"self minimum, {layout}", per_config_us(jitted, x, args.repeats),
                          f"{jitted.lower(x).as_text().count(chr(10)):,}"))
     print(f"µs per configuration (kinematics over {args.fk_configs}, self minimum over "

@@ -107,7 +107,7 @@ def _area(r) -> int:
     return (r[1] - r[0]) * (r[3] - r[2])
 
 
-def block_layout(blocks, slack: float = MERGE_SLACK) -> tuple[Rect, ...]:
+def block_layout(blocks, slack: float | None = None) -> tuple[Rect, ...]:
     """Blocks merged into bounding rectangles, greedily, within ``slack`` extra entries.
 
     Starting from the blocks, the two rectangles whose bounding rectangle adds the fewest
@@ -118,11 +118,13 @@ def block_layout(blocks, slack: float = MERGE_SLACK) -> tuple[Rect, ...]:
 
     Args:
       blocks: static ``((a0, a1, b0, b1), ...)`` (``robots.base.pair_blocks``).
-      slack: the extra share of entries allowed.
+      slack: the extra share of entries allowed (None: ``MERGE_SLACK``, read at trace
+        time, so a patched module constant is what a compile keeps).
 
     Returns:
       ``Rect`` s, the merged ones with their pair map, in the order of their first block.
     """
+    slack = MERGE_SLACK if slack is None else slack
     groups = [[k] for k in range(len(blocks))]
     boxes = [tuple(b) for b in blocks]
     num_pairs = sum(_area(b) for b in blocks)
