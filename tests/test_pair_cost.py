@@ -24,9 +24,9 @@ from chomp_jax.robots.base import pair_blocks
 
 S = 14
 BLOCKS = ((0, 3, 5, 9), (0, 3, 12, 14), (3, 5, 9, 12), (7, 8, 0, 2), (9, 11, 11, 13))
-MERGED = ((0, 3, 5, 9), (0, 3, 10, 14), (3, 5, 5, 9), (3, 5, 10, 13), (9, 11, 11, 13))
-"""Blocks that ``block_layout`` merges: four into one rectangle with entries that are not
-pairs (column 9, and (3..4, 13)), the last alone."""
+MERGED = ((0, 3, 5, 14), (3, 4, 5, 13), (9, 11, 11, 13))
+"""Blocks that ``block_layout`` merges: the first two into one rectangle with an entry that
+is not a pair, (3, 13); the last stays alone."""
 
 
 def _enumerate(blocks):
@@ -145,10 +145,10 @@ def test_forward_mode_and_hessian_vector_products(layout, pairs):
 
 def test_block_layout_merges_blocks_and_keeps_each_pair_once():
     rects = block_layout(MERGED)
-    assert [(r.a0, r.a1, r.b0, r.b1) for r in rects] == [(0, 5, 5, 14), (9, 11, 11, 13)]
+    assert [(r.a0, r.a1, r.b0, r.b1) for r in rects] == [(0, 4, 5, 14), (9, 11, 11, 13)]
     merged, alone = rects
-    assert alone.pair is None and alone.offset == 38
-    assert np.sum(merged.pair < 0) == 7  # column 9 (5 rows) and (3..4, 13)
+    assert alone.pair is None and alone.offset == 35
+    assert np.argwhere(merged.pair < 0).tolist() == [[3, 8]]  # the entry (3, 13)
     # Each pair is one entry of one rectangle, at its own row and column.
     pairs = _enumerate(MERGED)
     seen = np.zeros(len(pairs), int)
@@ -162,8 +162,8 @@ def test_block_layout_merges_blocks_and_keeps_each_pair_once():
     assert np.all(seen == 1)
     entries = sum((r.a1 - r.a0) * (r.b1 - r.b0) for r in rects)
     assert entries <= (1 + MERGE_SLACK) * len(pairs)
-    # No slack: nothing that adds an entry merges (the two exact halves still do).
-    assert len(block_layout(MERGED, slack=0.0)) == 4
+    # No slack: nothing that adds an entry merges.
+    assert len(block_layout(MERGED, slack=0.0)) == 3
     assert len(block_layout(BLOCKS)) == len(BLOCKS)
 
 
@@ -174,8 +174,8 @@ def test_block_min_distance_is_the_minimum_over_the_pairs(blocks):
     xs = rng.uniform(0.0, 0.3, (6, S, 3))
     r = rng.uniform(0.04, 0.1, S)
     i, j = pairs[:, 0], pairs[:, 1]
-    # Entries that are not pairs lie closer than every pair: a wrong mask would show.
-    xs[:, 9] = xs[:, 0]
+    # The entry that is not a pair, (3, 13), lies closer than every pair: a wrong mask
+    # would show.
     xs[:, 13] = xs[:, 3]
     ref = np.min(np.linalg.norm(xs[:, i] - xs[:, j], axis=-1) - r[i] - r[j], axis=-1)
     got = jax.jit(lambda x: block_min_distance(x, jnp.asarray(r), blocks, safe_norm))(

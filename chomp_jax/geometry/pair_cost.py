@@ -75,13 +75,15 @@ def _dot(a: jax.Array | None, t, dtype) -> jax.Array:
 # Blocks of contiguous index rectangles.
 
 
-MERGE_SLACK = 0.25
+MERGE_SLACK = 0.1
 """Largest share of entries beyond the pairs that ``block_layout`` evaluates in merged
 rectangles (a robot-independent choice). Every rectangle is a few kernels at every call site
 of a solve (the costs, their derivatives, the checks), so a robot whose checked link pairs
 make many small blocks (two arms: 21) compiled mostly pair blocks; merged into their bounding
-rectangles they are a few (three there) for at most this much extra arithmetic
-(``benchmarks/README.md``, "Kinematics in a loop, pair blocks merged")."""
+rectangles they are a few (six there) for at most this much extra arithmetic. A larger share
+merged the two arms' blocks further (three rectangles at 0.25) for little more compile saved,
+and made the checks' minimum slower (``benchmarks/README.md``, "Kinematics in a loop, pair
+blocks merged")."""
 
 
 class Rect(NamedTuple):
@@ -208,7 +210,10 @@ def block_min_distance(centers: jax.Array, radii: jax.Array, blocks,
         a0, a1, b0, b1 = rect.a0, rect.a1, rect.b0, rect.b1
         diff = centers[..., a0:a1, None, :] - centers[..., None, b0:b1, :]
         d = norm(diff) - radii[a0:a1, None] - radii[None, b0:b1]
-        d = _masked(d, None if rect.pair is None else rect.pair >= 0, jnp.inf)
+        if rect.pair is not None:
+            # +inf added where an entry is not a pair: a constant offset reduced with the
+            # distances ran faster here than a select.
+            d = d + np.where(rect.pair >= 0, 0.0, np.inf).astype(d.dtype)
         mins.append(jnp.min(d, axis=(-2, -1)))
     return jnp.min(jnp.stack(mins), axis=0)
 
