@@ -95,6 +95,9 @@ def first_problems(scene, limit):
     return [Problem(robot, world, lo + (0.3 + 0.1 * k) * (hi - lo),
                     lo + (0.6 - 0.1 * k) * (hi - lo)) for k in range(limit)]
 """
+"""What both workers start with: the robot folder (a name under ``motionbenchmaker/`` or an
+absolute path of a generated arm), seeding and seed count (argv 1-3), scenes, problems."""
+
 _WORKER = _PREAMBLE + """
 problem = first_problems(scenes[0], 1)[0]
 fn = runtime.cpu_jit(partial(solve, num_waypoints=32, num_seeds=num_seeds, seeding=seeding))

@@ -104,6 +104,11 @@ class Rect(NamedTuple):
     pair: np.ndarray | None
     offset: int
 
+    @property
+    def is_pair(self) -> np.ndarray | None:
+        """(a1 − a0, b1 − b0) bool: which entries are pairs (None: all, one block)."""
+        return None if self.pair is None else self.pair >= 0
+
 
 def _area(r) -> int:
     return (r[1] - r[0]) * (r[3] - r[2])
@@ -182,8 +187,7 @@ def _each_block(blocks, x: jax.Array, r: jax.Array, eps: jax.Array):
         e = _rect_eps(rect, eps)
         diff = x[a0:a1, None, :] - x[None, b0:b1, :]
         dist = jnp.sqrt(jnp.maximum(jnp.sum(diff * diff, axis=-1), _MIN_SQUARED))
-        mask = None if rect.pair is None else rect.pair >= 0
-        yield rect, e, diff, dist, dist - r[a0:a1, None] - r[None, b0:b1], mask
+        yield rect, e, diff, dist, dist - r[a0:a1, None] - r[None, b0:b1], rect.is_pair
 
 
 def _masked(a: jax.Array, mask: np.ndarray | None, fill=0.0) -> jax.Array:
@@ -213,7 +217,7 @@ def block_min_distance(centers: jax.Array, radii: jax.Array, blocks,
         if rect.pair is not None:
             # +inf added where an entry is not a pair: a constant offset reduced with the
             # distances ran faster here than a select.
-            d = d + np.where(rect.pair >= 0, 0.0, np.inf).astype(d.dtype)
+            d = d + np.where(rect.is_pair, 0.0, np.inf).astype(d.dtype)
         mins.append(jnp.min(d, axis=(-2, -1)))
     return jnp.min(jnp.stack(mins), axis=0)
 

@@ -96,6 +96,12 @@ class Robot:
             fn = jax.vmap(fn)
         return fn(q)
 
+    def _blocks_tile_pairs(self) -> bool:
+        """Whether ``self_blocks`` enumerate exactly the ``self_pairs`` (static)."""
+        return bool(self.self_blocks) and sum(
+            (a1 - a0) * (b1 - b0) for a0, a1, b0, b1 in self.self_blocks
+        ) == self.self_pairs.shape[0]
+
     def self_distances(self, centers: jax.Array) -> jax.Array:
         """Signed distances between the checked self-collision sphere pairs.
 
@@ -105,9 +111,7 @@ class Robot:
         Returns:
           (..., P) surface-to-surface distances (negative when penetrating).
         """
-        num_pairs = self.self_pairs.shape[0]
-        if self.self_blocks and sum((a1 - a0) * (b1 - b0)
-                                    for a0, a1, b0, b1 in self.self_blocks) == num_pairs:
+        if self._blocks_tile_pairs():
             parts = []
             for a0, a1, b0, b1 in self.self_blocks:
                 diff = centers[..., a0:a1, None, :] - centers[..., None, b0:b1, :]
@@ -134,9 +138,7 @@ class Robot:
         Returns:
           (...,) the minimum (the robot must have at least one pair).
         """
-        num_pairs = self.self_pairs.shape[0]
-        if self.self_blocks and sum((a1 - a0) * (b1 - b0)
-                                    for a0, a1, b0, b1 in self.self_blocks) == num_pairs:
+        if self._blocks_tile_pairs():
             return block_min_distance(centers, self.radii, self.self_blocks, safe_norm)
         return jnp.min(self.self_distances(centers), axis=-1)
 
@@ -147,9 +149,8 @@ class Robot:
         With ``self_blocks`` the pairs are evaluated on contiguous slices, blocks merged into
         a few rectangles (``geometry.pair_cost.block_pair_cost``); otherwise all S × S
         sphere distances are computed from the Gram matrix of the centres and masked to the
-        pairs
-        (``geometry.pair_cost.dense_pair_cost``). Both compute the value and its derivatives
-        in one pass (a ``jax.custom_jvp``), differentiable to any order.
+        pairs (``geometry.pair_cost.dense_pair_cost``). Both compute the value and its
+        derivatives in one pass (a ``jax.custom_jvp``), differentiable to any order.
 
         Args:
           centers: (..., S, 3) sphere centres.

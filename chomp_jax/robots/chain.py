@@ -193,9 +193,10 @@ def chain_fk(params: ChainKinematics, q: jax.Array) -> jax.Array:
         def compose(frames, body):
             rot, pos = frames
             b, p, local_r, local_p = body
-            rot = jax.lax.dynamic_update_index_in_dim(rot, _matmul(rot[p], local_r), b + 1, 0)
+            parent_rot = rot[p]
+            rot = jax.lax.dynamic_update_index_in_dim(rot, _matmul(parent_rot, local_r), b + 1, 0)
             pos = jax.lax.dynamic_update_index_in_dim(
-                pos, pos[p] + _matvec(rot[p], local_p), b + 1, 0)
+                pos, pos[p] + _matvec(parent_rot, local_p), b + 1, 0)
             return (rot, pos), None
 
         order = (jnp.arange(num_bodies, dtype=jnp.int32),
